@@ -1,0 +1,125 @@
+"""The ``commonupproad`` command line.
+
+Exit codes: 0 success (a safe plan was written), 1 no safe plan exists in the
+game, 2 bad input (one line on stderr, no traceback), 3 inconclusive (a limit
+or Ctrl-C stopped the search), 70 internal error.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import traceback
+import warnings
+from pathlib import Path
+from typing import Optional
+
+import click
+
+from . import __version__
+from .errors import InputError
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 70
+
+
+def _fail(message: str) -> None:
+    raise InputError(message)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "--version", prog_name="commonupproad")
+@click.option("--debug", is_flag=True, hidden=True, help="Show tracebacks of internal errors.")
+@click.pass_context
+def cli(ctx: click.Context, debug: bool) -> None:
+    """Formally verified motion planning on CommonRoad scenarios (UPPAAL-style timed games)."""
+    ctx.obj = {"debug": debug}
+
+
+@cli.command()
+@click.argument("scenario", type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+def info(scenario: Path, as_json: bool) -> None:
+    """Summarise SCENARIO: lanelets, obstacles, planning problems, goals, dt, prediction horizon."""
+    from .scenario.summary import summarize
+
+    summary = summarize(scenario)
+    click.echo(json.dumps(summary.to_dict(), indent=2) if as_json else summary.to_text())
+
+
+@cli.command()
+@click.argument("scenario", required=False, type=click.Path(path_type=Path))
+@click.option("--demo", is_flag=True, help="Plan on a demo scenario authored by the project.")
+@click.option("--demo-name", default=None, help="Which demo (overtake, tjunction); implies --demo.")
+@click.option("--out", "out", default="plan-out", show_default=True, type=click.Path(path_type=Path),
+              help="Directory for scenario_with_plan.xml, solution.xml, plan.gif, report.json.")
+@click.option("--planning-problem", "planning_problem", type=int, default=None,
+              help="Planning problem id (default: the first in the file).")
+@click.option("--horizon", type=int, default=None, help="Number of periods to plan (the paper's MAXT).")
+@click.option("--period-steps", type=int, default=None, help="Scenario time steps per period.")
+@click.option("--margin", type=float, default=None, help="Safety margin around obstacles (m).")
+@click.option("--state-budget", type=int, default=500_000, show_default=True, help="Max states to expand.")
+@click.option("--time-limit", type=float, default=300.0, show_default=True, help="Max search time (s).")
+@click.option("--no-gif", is_flag=True, help="Do not render plan.gif.")
+@click.option("--json", "as_json", is_flag=True, help="Print the JSON report to stdout.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Path,
+         planning_problem: Optional[int], horizon: Optional[int], period_steps: Optional[int],
+         margin: Optional[float], state_budget: int, time_limit: float, no_gif: bool, as_json: bool,
+         quiet: bool) -> int:
+    """Find a safe plan on SCENARIO (or --demo) and write it back as CommonRoad files and a GIF."""
+    from .engine.search import SearchLimits
+    from .game.config import GameConfig
+    from .planning import prepare_output_dir, run_plan
+    from .scenario.demos import DEFAULT_DEMO, DEMOS, write_demo
+
+    demo = demo or demo_name is not None
+    if demo and scenario is not None:
+        _fail("give either SCENARIO or --demo, not both")
+    if not demo and scenario is None:
+        _fail("give a SCENARIO file or --demo")
+    if state_budget < 1:
+        _fail(f"--state-budget must be at least 1 (got {state_budget})")
+    if not time_limit > 0:
+        _fail(f"--time-limit must be positive (got {time_limit})")
+    out = prepare_output_dir(out)
+    game = {}
+    if demo:
+        name = demo_name or DEFAULT_DEMO
+        scenario = write_demo(name, out)
+        game = dict(DEMOS[name].game)
+    config = GameConfig(**game).with_(horizon=horizon, period_steps=period_steps, safety_margin=margin).validate()
+    limits = SearchLimits(max_states=state_budget, time_limit=time_limit,
+                          progress=not quiet and not as_json and sys.stderr.isatty())
+    report = run_plan(scenario, out, planning_problem, config, limits, gif=not no_gif)
+    click.echo(report.to_json() if as_json else report.to_text())
+    return report.exit_code
+
+
+def main(argv: Optional[list[str]] = None) -> None:
+    """Console entry point: maps every error to one line on stderr and an exit code."""
+    warnings.filterwarnings("ignore")
+    args = sys.argv[1:] if argv is None else argv
+    debug = "--debug" in args
+    try:
+        rv = cli.main(args=args, prog_name="commonupproad", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.ClickException as exc:
+        click.echo(f"error: {exc.format_message()}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    except (click.exceptions.Abort, KeyboardInterrupt):
+        click.echo("interrupted: inconclusive", err=True)
+        sys.exit(3)
+    except InputError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    except Exception as exc:  # a bug: still one line unless --debug
+        if debug:
+            traceback.print_exc()
+        click.echo(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for a traceback)", err=True)
+        sys.exit(EXIT_INTERNAL)
+    sys.exit(rv if isinstance(rv, int) else 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

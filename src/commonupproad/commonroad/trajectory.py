@@ -1,0 +1,66 @@
+"""Turn a game plan into a dense, dt-resolution ego trajectory."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..dynamics.unicycle import unicycle_samples
+from ..engine.search import Plan
+from ..game.model import GameModel
+
+
+@dataclass(frozen=True, eq=False)
+class EgoTrajectory:
+    """Ego states at every scenario time step, initial state first."""
+
+    time_steps: np.ndarray  # (T,) int
+    states: np.ndarray  # (T, 4): x, y, theta, v
+    accelerations: np.ndarray  # (T,) input held during the step that starts here
+    yaw_rates: np.ndarray  # (T,)
+    steering_angles: np.ndarray  # (T,) KS steering angle that realises the yaw rate
+    goal_time_step: int | None = None
+
+    def __len__(self) -> int:
+        return len(self.time_steps)
+
+    def to_dict(self) -> dict:
+        return {
+            "time_step": self.time_steps.tolist(),
+            "x": self.states[:, 0].round(4).tolist(),
+            "y": self.states[:, 1].round(4).tolist(),
+            "orientation": self.states[:, 2].round(5).tolist(),
+            "velocity": self.states[:, 3].round(4).tolist(),
+            "steering_angle": self.steering_angles.round(5).tolist(),
+        }
+
+
+def plan_to_trajectory(model: GameModel, plan: Plan) -> EgoTrajectory:
+    """Sample the plan at every dt: exact flow inside a period, rounded state at its end."""
+    k = model.config.period_steps
+    dt = model.task.dt
+    real = model.real(plan.qstates)
+    rows = [real[0]]
+    acc, yaw = [], []
+    for t, a_idx in enumerate(plan.actions):
+        a, w = float(model.acc[a_idx]), float(model.yaw[a_idx])
+        sub = unicycle_samples(real[t], a, w, dt, k)
+        sub[-1] = real[t + 1]
+        rows.extend(sub)
+        acc.extend([a] * k)
+        yaw.extend([w] * k)
+    states = np.array(rows)
+    acc.append(acc[-1] if acc else 0.0)
+    yaw.append(yaw[-1] if yaw else 0.0)
+    acc_a, yaw_a = np.array(acc), np.array(yaw)
+    wheelbase = model.task.ego.vehicle.wheelbase
+    with np.errstate(divide="ignore", invalid="ignore"):
+        steer = np.where(states[:, 3] > 1e-6, np.arctan(yaw_a * wheelbase / np.maximum(states[:, 3], 1e-6)), 0.0)
+    t0 = model.time_step(0)
+    goal_ts = None if plan.goal_step is None else model.time_step(plan.goal_step)
+    return EgoTrajectory(np.arange(t0, t0 + len(states)), states, acc_a, yaw_a, steer, goal_ts)
+
+
+def heading_wrap(theta: float) -> float:
+    return math.atan2(math.sin(theta), math.cos(theta))

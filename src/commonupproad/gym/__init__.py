@@ -1,0 +1,1 @@
+"""A gymnasium environment for a PlanningTask (see the strategies issue)."""

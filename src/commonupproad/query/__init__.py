@@ -1,0 +1,1 @@
+"""UPPAAL query language parser -> engine calls (see the UPPAAL interop issue)."""

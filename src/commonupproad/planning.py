@@ -142,7 +142,7 @@ def run_plan(
         safe=result.plan is not None,
         goal_reached=result.plan is not None and result.plan.goal_step is not None,
         goal_time_step=goal_ts,
-        horizon=config.horizon,
+        horizon=model.horizon,
         period_s=model.period,
         actions=tuple(model.actions[k].name for k in result.plan.actions) if result.plan else (),
         search=result.stats.to_dict(),

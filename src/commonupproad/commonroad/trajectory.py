@@ -58,8 +58,10 @@ def plan_to_trajectory(model: GameModel, plan: Plan) -> EgoTrajectory:
     with np.errstate(divide="ignore", invalid="ignore"):
         steer = np.where(states[:, 3] > 1e-6, np.arctan(yaw_a * wheelbase / np.maximum(states[:, 3], 1e-6)), 0.0)
     t0 = model.time_step(0)
-    goal_ts = None if plan.goal_step is None else model.time_step(plan.goal_step)
-    return EgoTrajectory(np.arange(t0, t0 + len(states)), states, acc_a, yaw_a, steer, goal_ts)
+    steps = np.arange(t0, t0 + len(states))
+    hits = model.task.goal.reached_many(steps, states[:, 0], states[:, 1], states[:, 2], states[:, 3])
+    goal_ts = int(steps[np.argmax(hits)]) if hits.any() else None
+    return EgoTrajectory(steps, states, acc_a, yaw_a, steer, goal_ts)
 
 
 def heading_wrap(theta: float) -> float:

@@ -11,29 +11,43 @@ import math
 import numpy as np
 from numba import njit
 
-#: Below this |omega| (rad/s) the straight-line limit (second-order Taylor) is used.
-OMEGA_EPS = 1e-6
+#: Below this |omega * t| the integrals are summed as a power series (no cancellation).
+SERIES_LIMIT = 0.1
+SERIES_TERMS = 10
 
 X, Y, THETA, V = 0, 1, 2, 3
 
 
 @njit(cache=True)
+def _moments(omega, t):
+    """I1 = int_0^t e^{i omega s} ds and I2 = int_0^t s e^{i omega s} ds."""
+    wt = omega * t
+    if abs(wt) >= SERIES_LIMIT:
+        e = complex(math.cos(wt), math.sin(wt))
+        iw = complex(0.0, omega)
+        i1 = (e - 1.0) / iw
+        i2 = t * e / iw - (e - 1.0) / (iw * iw)
+        return i1, i2
+    i1 = complex(0.0, 0.0)
+    i2 = complex(0.0, 0.0)
+    term = complex(1.0, 0.0)  # (i omega t)^n / n!
+    for n in range(SERIES_TERMS):
+        i1 += term * t / (n + 1)
+        i2 += term * t * t / (n + 2)
+        term = term * complex(0.0, wt) / (n + 1)
+    return i1, i2
+
+
+@njit(cache=True)
 def unicycle_flow(x, y, theta, v, a, omega, t):
-    """Exact state after time ``t`` from ``(x, y, theta, v)`` under ``(a, omega)``."""
-    v1 = v + a * t
-    th1 = theta + omega * t
-    if abs(omega) > OMEGA_EPS:
-        s0, c0 = math.sin(theta), math.cos(theta)
-        s1, c1 = math.sin(th1), math.cos(th1)
-        x1 = x + (v1 * s1 - v * s0) / omega + a * (c1 - c0) / (omega * omega)
-        y1 = y + (-v1 * c1 + v * c0) / omega + a * (s1 - s0) / (omega * omega)
-    else:
-        # distance along the arc, heading taken at mid-way (exact to O(omega * t^2))
-        d = v * t + 0.5 * a * t * t
-        thm = theta + 0.5 * omega * t
-        x1 = x + d * math.cos(thm)
-        y1 = y + d * math.sin(thm)
-    return x1, y1, th1, v1
+    """Exact state after time ``t`` from ``(x, y, theta, v)`` under ``(a, omega)``.
+
+    ``x + i y`` advances by ``e^{i theta} (v I1 + a I2)`` with the moments of
+    ``_moments``; closed form for large ``|omega t|``, a power series for small.
+    """
+    i1, i2 = _moments(omega, t)
+    d = complex(math.cos(theta), math.sin(theta)) * (v * i1 + a * i2)
+    return x + d.real, y + d.imag, theta + omega * t, v + a * t
 
 
 @njit(cache=True)

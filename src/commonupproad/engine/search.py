@@ -20,6 +20,7 @@ from ..game.model import GameModel
 GOAL_REACHED = "goal_reached"  # safe for the horizon and reaches the goal
 SAFE_NO_GOAL = "safe_goal_unreachable"  # safe plan; exhaustively no goal-reaching safe plan
 SAFE_GOAL_UNKNOWN = "safe_goal_unknown"  # safe plan; goal search stopped by a limit
+SAFE_GOAL_BEYOND_HORIZON = "safe_goal_beyond_horizon"  # safe plan; the goal's time steps lie outside the horizon
 NO_SAFE_PLAN = "no_safe_plan"  # exhaustively: every sequence leaves the road or collides
 INCONCLUSIVE = "inconclusive"  # stopped by a limit before any safe plan was found
 
@@ -107,6 +108,7 @@ class DepthFirstPlanner:
                 notes.append("the initial state already satisfies the goal")
             if goal0[0] or not m.goal_within_horizon():
                 if not goal0[0]:
+                    verdict = SAFE_GOAL_BEYOND_HORIZON
                     notes.append(
                         f"the goal's time steps {m.task.goal.time_interval.start:g}.."
                         f"{m.task.goal.time_interval.end:g} lie outside the horizon "
@@ -160,7 +162,7 @@ class DepthFirstPlanner:
         m = self.model
         if t == m.horizon:
             return None if need_goal else []
-        if need_goal and not m.goal_possible_after(t + 1):
+        if need_goal and not m.goal_possible_in_period(t):
             return None
         key = (t, q.tobytes(), need_goal)
         if key in self._failed:

@@ -11,6 +11,10 @@ import numpy as np
 from ..errors import InputError
 
 
+DEFAULT_HORIZON = 10
+MAX_AUTO_HORIZON = 40
+
+
 @dataclass(frozen=True)
 class Action:
     index: int
@@ -31,7 +35,9 @@ class GameConfig:
     """
 
     period_steps: int = 5
-    horizon: int = 10
+    #: periods to plan; None chooses one that covers the goal's first time step
+    #: (at least DEFAULT_HORIZON, at most MAX_AUTO_HORIZON)
+    horizon: Optional[int] = None
     accelerations: tuple[float, ...] = (-3.0, 0.0, 2.0)
     yaw_rates: tuple[float, ...] = (-0.3, 0.0, 0.3)
     position_resolution: float = 0.01  # m
@@ -43,7 +49,7 @@ class GameConfig:
     def validate(self) -> "GameConfig":
         if self.period_steps < 1:
             raise InputError(f"period must be at least one time step (got {self.period_steps})")
-        if self.horizon < 1:
+        if self.horizon is not None and self.horizon < 1:
             raise InputError(f"horizon must be at least 1 (got {self.horizon})")
         if not self.accelerations or not self.yaw_rates:
             raise InputError("the action set is empty: give at least one acceleration and one yaw rate")

@@ -5,9 +5,8 @@ One step from state ``s`` at game time ``t``:
   2. (opponents follow their known predictions in this model);
   3. the unicycle ODE is integrated exactly over the period and the result is
      rounded to the fixed-point grid.
-offroad and collide are evaluated at every scenario time step (dt) inside each
-period; goal is evaluated at the samples (game time ``t`` = scenario time step
-``t0 + t * period_steps``).
+offroad, collide and goal are evaluated at every scenario time step (dt) inside
+each period; game time ``t`` is scenario time step ``t0 + t * period_steps``.
 """
 from __future__ import annotations
 
@@ -20,7 +19,7 @@ import shapely
 from ..dynamics.unicycle import unicycle_substep_successors
 from ..geometry.checks import SafetyChecker
 from ..scenario.task import PlanningTask, VehicleState
-from .config import GameConfig
+from .config import DEFAULT_HORIZON, MAX_AUTO_HORIZON, GameConfig
 from .fixed_point import dequantize, quantize
 
 
@@ -32,7 +31,7 @@ class Expansion:
     allowed: np.ndarray  # guard holds
     offroad: np.ndarray
     collide: np.ndarray
-    goal: np.ndarray
+    goal: np.ndarray  # the goal holds at some time step of the period
 
     @property
     def safe(self) -> np.ndarray:
@@ -64,7 +63,12 @@ class GameModel:
     # ------------------------------------------------------------------ states
     @property
     def horizon(self) -> int:
-        return self.config.horizon
+        """Number of periods: the configured one, or one that covers the goal's first time step."""
+        if self.config.horizon is not None:
+            return self.config.horizon
+        start = self.task.goal.time_interval.start - self.t0
+        needed = math.ceil(max(start, 0) / self.config.period_steps)
+        return int(min(MAX_AUTO_HORIZON, max(DEFAULT_HORIZON, needed)))
 
     def time_step(self, t: int) -> int:
         """Scenario time step of game time ``t``."""
@@ -110,11 +114,17 @@ class GameModel:
         rects = self.checker.rectangles(sub.reshape(na * k, 4)).reshape(na, k)
         offroad = self.checker.offroad(rects.ravel()).reshape(na, k).any(axis=1)
         collide = np.zeros(na, dtype=bool)
+        goal = np.zeros(na, dtype=bool)
+        reached = self.task.goal.reached_many
         for j in range(k):
             collide |= self.checker.collide(rects[:, j], base + j + 1)
-        end = sub[:, -1, :]
-        goal = self.task.goal.reached_many(self.time_step(t + 1), end[:, 0], end[:, 1], end[:, 2], end[:, 3])
+            if self._goal_open(base + j + 1):
+                s = sub[:, j, :]
+                goal |= reached(base + j + 1, s[:, 0], s[:, 1], s[:, 2], s[:, 3])
         return Expansion(q, allowed, offroad, collide, goal & allowed)
+
+    def _goal_open(self, time_step: int) -> bool:
+        return any(g.time_step.start <= time_step <= g.time_step.end for g in self.task.goal.states)
 
     def goal_distance(self, qstates: np.ndarray) -> np.ndarray:
         """A heuristic distance to the goal (m), for ordering the search."""
@@ -130,9 +140,9 @@ class GameModel:
                 d += np.maximum(g.velocity.start - real[:, 3], 0) + np.maximum(real[:, 3] - g.velocity.end, 0)
         return d
 
-    def goal_possible_after(self, t: int) -> bool:
-        """Whether the goal's time interval still lies ahead at game time ``t``."""
-        return self.time_step(t) <= self.task.goal.time_interval.end
+    def goal_possible_in_period(self, t: int) -> bool:
+        """Whether the goal's time interval reaches into the period that starts at game time ``t``."""
+        return self.time_step(t) + 1 <= self.task.goal.time_interval.end
 
     def goal_within_horizon(self) -> bool:
         ti = self.task.goal.time_interval

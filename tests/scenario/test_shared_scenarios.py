@@ -261,7 +261,12 @@ def _candidates(pp, gs, rng: np.random.Generator) -> dict[str, list]:
                 d /= n
                 points += [b + 1e-3 * d, b - 1e-3 * d]
             if isinstance(s, (crs.Rectangle, crs.Polygon)):
-                points.append(np.asarray(s.vertices[0], dtype=float) + 1e-3 * np.sign(s.vertices[0] - c))
+                v = np.asarray(s.vertices, dtype=float)
+                points.append(v[0] + 1e-3 * np.sign(v[0] - c))  # just beyond a corner
+                points.append(v[1])  # exactly on a corner (the boundary belongs to the shape)
+                points.append(0.5 * (v[1] + v[2]))  # on an edge
+            elif isinstance(s, crs.Circle):
+                points.append(np.asarray(s.center, dtype=float) + [s.radius, 0.0])  # on the circle
         points += [np.array([maxx + 1.0, 0.5 * (miny + maxy)]), np.array([minx - 0.01, miny - 0.01])]
     else:
         p0 = np.asarray(pp.initial_state.position, dtype=float)

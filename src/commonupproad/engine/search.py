@@ -140,7 +140,8 @@ class DepthFirstPlanner:
                 safe_actions = self._safe_fallback(q0)
                 if safe_actions is not None:
                     plan = self._plan(q0, safe_actions)
-                    return SearchResult(SAFE_GOAL_UNKNOWN, plan, self._stats(start, stopped), tuple(notes))
+                    verdict = GOAL_REACHED if plan.goal_step is not None else SAFE_GOAL_UNKNOWN
+                    return SearchResult(verdict, plan, self._stats(start, stopped), tuple(notes))
             verdict = SAFE_GOAL_UNKNOWN if plan is not None else INCONCLUSIVE
         return SearchResult(verdict, plan, self._stats(start, stopped), tuple(notes))
 

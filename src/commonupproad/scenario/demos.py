@@ -89,14 +89,14 @@ def build_overtake() -> tuple[Scenario, PlanningProblemSet]:
     sc.tags = {Tag.URBAN, Tag.TWO_LANE, Tag.ONCOMING_TRAFFIC}
     length = 160.0
     w = LANE_WIDTH
-    # lanelet 1: eastbound, y in [-w/2, w/2]; lanelet 2: westbound, y in [w/2, 3w/2] (drawn west-wards)
+    # lanelet 1: eastbound, y in [-w/2, w/2]; lanelet 2: westbound, y in [w/2, 3w/2] (its left bound is y = w/2)
     ego_lane = _lanelet(
         1, _straight((0, w / 2), (length, w / 2), 9), _straight((0, -w / 2), (length, -w / 2), 9),
         adjacent_left=2, adjacent_left_same_direction=False,
         line_marking_left_vertices=LineMarking.DASHED, line_marking_right_vertices=LineMarking.SOLID,
     )
     oncoming_lane = _lanelet(
-        2, _straight((length, 3 * w / 2), (0, 3 * w / 2), 9), _straight((length, w / 2), (0, w / 2), 9),
+        2, _straight((length, w / 2), (0, w / 2), 9), _straight((length, 3 * w / 2), (0, 3 * w / 2), 9),
         adjacent_left=1, adjacent_left_same_direction=False,
         line_marking_left_vertices=LineMarking.DASHED, line_marking_right_vertices=LineMarking.SOLID,
     )
@@ -199,7 +199,7 @@ DEMOS: dict[str, Demo] = {
         "tjunction",
         "T-junction: turn left across crossing traffic",
         build_tjunction,
-        {"period_steps": 5, "horizon": 12, "accelerations": (-3.0, 0.0, 2.0), "yaw_rates": (-0.6, 0.0, 0.6)},
+        {"period_steps": 5, "horizon": 12, "accelerations": (-2.0, 0.0, 1.0), "yaw_rates": (-0.8, 0.0, 0.8)},
     ),
 }
 DEFAULT_DEMO = "overtake"

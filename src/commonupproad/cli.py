@@ -81,13 +81,15 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
         _fail(f"--state-budget must be at least 1 (got {state_budget})")
     if not time_limit > 0:
         _fail(f"--time-limit must be positive (got {time_limit})")
-    out = prepare_output_dir(out)
     game = {}
     if demo:
         name = demo_name or DEFAULT_DEMO
-        scenario = write_demo(name, out)
+        if name not in DEMOS:
+            _fail(f"unknown demo {name!r} (known: {', '.join(DEMOS)})")
         game = dict(DEMOS[name].game)
     config = GameConfig(**game).with_(horizon=horizon, period_steps=period_steps, safety_margin=margin).validate()
+    if demo:  # options are valid: only now write anything
+        scenario = write_demo(name, prepare_output_dir(out))
     limits = SearchLimits(max_states=state_budget, time_limit=time_limit,
                           progress=not quiet and not as_json and sys.stderr.isatty())
     report = run_plan(scenario, out, planning_problem, config, limits, gif=not no_gif)

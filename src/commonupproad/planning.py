@@ -103,10 +103,10 @@ def run_plan(
 ) -> PlanReport:
     """Plan on one CommonRoad scenario and write the results into ``out``."""
     config = (config or GameConfig()).validate()
-    out = prepare_output_dir(out)
     t_start = time.perf_counter()
     scenario, problems = read_scenario(scenario_path)
     task = task_from_commonroad(scenario, problems, Path(scenario_path), planning_problem_id)
+    out = prepare_output_dir(out)  # only once the input is known to be good
     t_loaded = time.perf_counter()
     model = GameModel(task, config)
     result: SearchResult = plan_safe(model, limits)

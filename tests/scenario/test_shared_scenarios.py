@@ -227,6 +227,15 @@ def test_ego_and_goal_match_commonroad(shared_scenario):
                 assert ours.goal_lanelets == tuple(int(x) for x in lanelets_of[i]), gwhat
             else:
                 assert ours.goal_lanelets is None, gwhat
+        # the goal's position area is a conservative cover of every goal position
+        cr_positions = [leaf.shapely_object for gs in goal.state_list if gs.has_value("position")
+                        for leaf in leaf_shapes(gs.position)]
+        if cr_positions:
+            area = task.goal.position_area
+            assert area is not None, what
+            assert area.buffer(1e-6).covers(shapely.union_all(cr_positions)), what
+        else:
+            assert task.goal.position_area is None, what
 
 
 # ----------------------------------------------------------------- goal sampling
@@ -346,12 +355,6 @@ def test_goal_reached_matches_commonroad(shared_scenario):
         assert not bad, f"planning problem {pid}: reached_many disagrees with commonroad-io on {bad[:5]}"
 
 
-#: Files on which the drivable area's morphological closing (mitre joins) shaves up to ~2e-5 m
-#: off lanelet polygons, so a few centre vertices on a lanelet's end edge fall just outside it.
-#: The closing should never remove road (see the report: union the closed area with the raw union).
-CLOSING_SHAVES_LANELETS = {"USA_US101-1_1_T-1.xml", "USA_US101-6_1_T-1.xml"}
-
-
 def _centre_vertices_off_road(path: Path, tolerance: float) -> dict[int, list[int]]:
     scenario, _ = reference(path)
     task = next(iter(tasks(path).values()))
@@ -375,8 +378,6 @@ def test_drivable_area_covers_centre_lines(shared_scenario):
 
 def test_drivable_area_covers_centre_lines_tightly(shared_scenario, request):
     """Every lanelet centre vertex is on the drivable area up to 1e-6 m."""
-    if shared_scenario.name in CLOSING_SHAVES_LANELETS:
-        request.applymarker(pytest.mark.xfail(strict=True, reason="drivable_area closing shaves ~1e-5 m off lanelets"))
     off = _centre_vertices_off_road(shared_scenario, 1e-6)
     assert not off, f"lanelet id -> indices of centre vertices off the drivable area: {off}"
 

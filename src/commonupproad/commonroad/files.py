@@ -41,8 +41,14 @@ def ks_states(traj: EgoTrajectory) -> list[KSState]:
     ]
 
 
-def ego_obstacle(scenario: Scenario, task: PlanningTask, traj: EgoTrajectory) -> DynamicObstacle:
-    """The ego as a DynamicObstacle with a TrajectoryPrediction at the scenario's dt."""
+def ego_obstacle(
+    scenario: Scenario, task: PlanningTask, traj: EgoTrajectory, reserved_ids: frozenset[int] = frozenset()
+) -> DynamicObstacle:
+    """The ego as a DynamicObstacle with a TrajectoryPrediction at the scenario's dt.
+
+    Its id is fresh in the scenario and distinct from ``reserved_ids`` (the
+    planning problems' ids, which share CommonRoad's id space).
+    """
     veh = task.ego.vehicle
     shape = Rectangle(veh.length, veh.width)
     s0 = traj.states[0]
@@ -53,14 +59,17 @@ def ego_obstacle(scenario: Scenario, task: PlanningTask, traj: EgoTrajectory) ->
     )
     states = ks_states(traj)[1:]
     prediction = TrajectoryPrediction(Trajectory(states[0].time_step, states), shape) if states else None
-    return DynamicObstacle(scenario.generate_object_id(), ObstacleType.CAR, shape, init, prediction)
+    obstacle_id = scenario.generate_object_id()
+    while obstacle_id in reserved_ids:
+        obstacle_id = scenario.generate_object_id()
+    return DynamicObstacle(obstacle_id, ObstacleType.CAR, shape, init, prediction)
 
 
 def write_scenario_with_plan(
     scenario: Scenario, problems: PlanningProblemSet, task: PlanningTask, traj: EgoTrajectory, path: str | Path
 ) -> int:
     """Add the ego to ``scenario`` and write it with its planning problems; returns the ego's obstacle id."""
-    ego = ego_obstacle(scenario, task, traj)
+    ego = ego_obstacle(scenario, task, traj, frozenset(problems.planning_problem_dict))
     scenario.add_objects(ego)
     with quiet_commonroad():
         CommonRoadFileWriter(

@@ -163,10 +163,11 @@ def drivable_area(lanelets, closing_tolerance: float = 0.01) -> shapely.Geometry
     """
     if not lanelets:
         return shapely.Polygon()
-    union = shapely.union_all([ll.polygon for ll in lanelets])
-    if closing_tolerance > 0:
-        union = union.buffer(closing_tolerance, join_style="mitre").buffer(-closing_tolerance, join_style="mitre")
-    return union
+    raw = shapely.union_all([ll.polygon for ll in lanelets])
+    if closing_tolerance <= 0:
+        return raw
+    closed = raw.buffer(closing_tolerance, join_style="mitre").buffer(-closing_tolerance, join_style="mitre")
+    return shapely.union(closed, raw)  # the closing may shave float-level slivers off; keep every lanelet
 
 
 # ----------------------------------------------------------------------- obstacles

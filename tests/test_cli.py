@@ -322,3 +322,25 @@ def test_plan_tjunction_without_gif(tmp_path):
     report = json.loads((out / "report.json").read_text())
     assert report["verdict"] == "goal_reached" and "gif" not in report["outputs"]
     print(f"tjunction plan took {elapsed:.1f} s")
+
+
+def test_ctrl_c_gives_clean_inconclusive_with_statistics(tmp_path):
+    """SIGINT during a long search: exit 3, a report with statistics, no traceback."""
+    import signal
+    import time
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "commonupproad.cli", "plan", "--demo-name", "tjunction", "--accelerations=-3,0,2",
+         "--yaw-rates=-1,0,1", "--period-steps", "4", "--horizon", "15", "--no-gif", "--quiet",
+         "--state-budget", "100000000", "--time-limit", "600", "--out", str(tmp_path / "out")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    time.sleep(8)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 3, (out, err)
+    assert "Traceback" not in err
+    assert "inconclusive" in out + err
+    if out:  # interrupted during the search: the report carries statistics
+        assert "stopped by interrupt" in out
+        assert "states expanded" in out

@@ -26,6 +26,18 @@ def _fail(message: str) -> None:
     raise InputError(message)
 
 
+def _floats(option: str, text: Optional[str]) -> Optional[tuple[float, ...]]:
+    if text is None:
+        return None
+    try:
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        _fail(f"{option} takes comma-separated numbers (got {text!r})")
+    if not values:
+        _fail(f"{option} needs at least one number")
+    return values
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, "--version", prog_name="commonupproad")
 @click.option("--debug", is_flag=True, hidden=True, help="Show tracebacks of internal errors.")
@@ -57,6 +69,9 @@ def info(scenario: Path, as_json: bool) -> None:
 @click.option("--horizon", type=int, default=None, help="Number of periods to plan (the paper's MAXT).")
 @click.option("--period-steps", type=int, default=None, help="Scenario time steps per period.")
 @click.option("--margin", type=float, default=None, help="Safety margin around obstacles (m).")
+@click.option("--accelerations", default=None, metavar="A,B,...",
+              help="Controller accelerations in m/s^2, e.g. -3,0,2.")
+@click.option("--yaw-rates", default=None, metavar="W,V,...", help="Controller yaw rates in rad/s, e.g. -0.3,0,0.3.")
 @click.option("--state-budget", type=int, default=500_000, show_default=True, help="Max states to expand.")
 @click.option("--time-limit", type=float, default=300.0, show_default=True, help="Max search time (s).")
 @click.option("--no-gif", is_flag=True, help="Do not render plan.gif.")
@@ -64,7 +79,7 @@ def info(scenario: Path, as_json: bool) -> None:
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Path,
          planning_problem: Optional[int], horizon: Optional[int], period_steps: Optional[int],
-         margin: Optional[float], state_budget: int, time_limit: float, no_gif: bool, as_json: bool,
+         margin: Optional[float], accelerations: Optional[str], yaw_rates: Optional[str], state_budget: int, time_limit: float, no_gif: bool, as_json: bool,
          quiet: bool) -> int:
     """Find a safe plan on SCENARIO (or --demo) and write it back as CommonRoad files and a GIF."""
     from .engine.search import SearchLimits
@@ -87,7 +102,10 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
         if name not in DEMOS:
             _fail(f"unknown demo {name!r} (known: {', '.join(DEMOS)})")
         game = dict(DEMOS[name].game)
-    config = GameConfig(**game).with_(horizon=horizon, period_steps=period_steps, safety_margin=margin).validate()
+    config = GameConfig(**game).with_(
+        horizon=horizon, period_steps=period_steps, safety_margin=margin,
+        accelerations=_floats("--accelerations", accelerations), yaw_rates=_floats("--yaw-rates", yaw_rates),
+    ).validate()
     if demo:  # options are valid: only now write anything
         scenario = write_demo(name, prepare_output_dir(out))
     limits = SearchLimits(max_states=state_budget, time_limit=time_limit,

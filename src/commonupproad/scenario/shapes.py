@@ -65,7 +65,7 @@ class Circle:
     def shapely(self) -> shapely.Geometry:
         # A polygon whose inscribed circle has the true radius: it covers the disc.
         n = 4 * CIRCLE_QUAD_SEGS
-        r = self.radius / math.cos(math.pi / n)
+        r = self.radius / math.cos(math.pi / n) + 1e-9  # + 1 nm: the apothem must not round below the radius
         return shapely.Point(self.center).buffer(r, quad_segs=CIRCLE_QUAD_SEGS)
 
     def to_shapely(self) -> shapely.Geometry:

@@ -1,0 +1,144 @@
+"""Exact optimal strategies: backward dynamic programming on the game DAG.
+
+``minE(cost)[<=H]: <> goal under S`` solved exactly: opponents' moves are
+equally likely (UPPAAL Stratego's uniform choice of uncontrollable edges), a
+run ends when the goal is reached or at the horizon, and the controller may
+only use the actions strategy ``S`` permits.  Costs are charged per period:
+
+* ``distance``: the paper's ``D`` — the distance (m) from the ego to the goal
+  region at the end of the period, times the period (s); 0 once in the goal;
+* ``time``: the period (s) until the goal is reached;
+* any callable ``cost(game, t, succ_states) -> costs`` for a user reward
+  (``maxE``) or cost (``minE``), over the successor states (K, D).
+A crash (unsafe successor) costs ``crash_cost``; under a safety strategy
+there are none.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable, Optional, Union
+
+import numpy as np
+from numba import njit
+
+from .explore import GameGraph
+from .fixpoint import PermissiveStrategy
+
+CostSpec = Union[str, Callable]
+
+
+@njit(cache=True)
+def layer_dp(succ, goal, cost, v_next, mask, minimize, crash_cost, unreached):
+    """Q-values (N, A) and values (N,) of one layer: mean over opponent moves."""
+    n, na, nm = succ.shape
+    q = np.full((n, na), np.nan)
+    v = np.full(n, unreached)
+    best = np.full(n, -1, dtype=np.int64)
+    for i in range(n):
+        for a in range(na):
+            if succ[i, a, 0] == -2 or not mask[i, a]:
+                continue
+            total = 0.0
+            for j in range(nm):
+                c = succ[i, a, j]
+                if goal[i, a, j]:
+                    total += cost[i, a, j]
+                elif c >= 0:
+                    total += cost[i, a, j] + v_next[c]
+                else:
+                    total += crash_cost
+            q[i, a] = total / nm
+            if best[i] < 0 or (minimize and q[i, a] < v[i]) or (not minimize and q[i, a] > v[i]):
+                v[i] = q[i, a]
+                best[i] = a
+    return q, v, best
+
+
+@dataclass(eq=False)
+class OptimalStrategy:
+    """Values, Q-values and the best action per state, layer by layer."""
+
+    name: str
+    minimize: bool
+    values: list[np.ndarray]
+    qvalues: list[np.ndarray]
+    best: list[np.ndarray]  # (N_t,) best action index, -1 if none permitted
+    layers: list[np.ndarray]
+    action_names: tuple[str, ...]
+    seconds: float
+
+    @property
+    def value(self) -> float:
+        """The optimal expected cost (or reward) from the initial state."""
+        return float(self.values[0][0]) if len(self.values[0]) else float("nan")
+
+    def best_action(self, q: np.ndarray, t: int) -> int:
+        hits = np.flatnonzero((self.layers[t] == np.asarray(q, dtype=np.int64)).all(axis=1))
+        return int(self.best[t][hits[0]]) if len(hits) else -1
+
+
+def transition_costs(graph: GameGraph, t: int, cost: CostSpec) -> np.ndarray:
+    """Per-(state, action, move) costs of layer ``t`` (0 where the successor is not stored)."""
+    game = graph.game
+    succ = graph.succ[t]
+    out = np.zeros(succ.shape)
+    stored = succ >= 0
+    nxt = graph.layers[t + 1]
+    if cost == "time":
+        out[:] = game.period
+        return out
+    if cost == "distance":
+        per_state = game.distance_to_goal(nxt) * game.period if len(nxt) else np.zeros(0)
+        out[stored] = per_state[succ[stored]]
+        out[graph.goal[t]] = 0.0
+        return out
+    if callable(cost):
+        per_state = np.asarray(cost(game, t + 1, nxt), dtype=float) if len(nxt) else np.zeros(0)
+        out[stored] = per_state[succ[stored]]
+        return out
+    raise ValueError(f"unknown cost {cost!r}")
+
+
+def optimize(graph: GameGraph, cost: CostSpec = "distance", minimize: bool = True,
+             under: Optional[PermissiveStrategy] = None, crash_cost: float = 1e6,
+             name: str = "optimal") -> OptimalStrategy:
+    """Backward DP over the whole graph; the graph must be complete."""
+    if not graph.complete:
+        raise ValueError("the game graph is incomplete (a limit stopped the exploration)")
+    start = time.perf_counter()
+    h = len(graph.succ)
+    unreached = np.inf if minimize else -np.inf
+    values: list[np.ndarray] = [np.zeros(0)] * (h + 1)
+    values[h] = np.zeros(len(graph.layers[h]))
+    qvalues: list[np.ndarray] = [np.zeros((0, 0))] * h
+    best: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * h
+    crash = crash_cost if minimize else -crash_cost
+    for t in range(h - 1, -1, -1):
+        mask = under.allowed[t] if under is not None else np.ones(graph.succ[t].shape[:2], dtype=bool)
+        c = transition_costs(graph, t, cost)
+        qvalues[t], values[t], best[t] = layer_dp(graph.succ[t], graph.goal[t], c, values[t + 1], mask,
+                                                  minimize, crash, unreached)
+    seconds = time.perf_counter() - start
+    graph.stats.add_time("optimize", seconds)
+    return OptimalStrategy(name, minimize, values, qvalues, best, graph.layers, graph.game.action_names, seconds)
+
+
+def greedy_run(graph: GameGraph, strategy: OptimalStrategy, move: int = 0) -> tuple[list[int], list[int]]:
+    """Follow the best actions from the initial state with opponent move ``move``.
+
+    Returns (actions, state indices per layer); stops early at the goal or when no action is permitted.
+    """
+    actions, idx = [], [0]
+    i = 0
+    for t in range(len(graph.succ)):
+        a = int(strategy.best[t][i]) if len(strategy.best[t]) else -1
+        if a < 0:
+            break
+        actions.append(a)
+        c = int(graph.succ[t][i, a, move])
+        if graph.goal[t][i, a, move] or c < 0:
+            break
+        i = c
+        idx.append(i)
+    return actions, idx

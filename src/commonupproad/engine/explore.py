@@ -1,0 +1,211 @@
+"""Layered forward exploration of a TimedGame into an explicit game DAG.
+
+One layer per period; each layer's states are a (N_t, D) int64 array with
+duplicates merged on the fixed-point key.  Successors come from the game's
+batch kernels.  Unsafe successors are terminal and not stored.  Edges are a
+dense, fixed-degree CSR: ``succ[t][n, a, m]`` is the index of the successor in
+layer t + 1, or ``UNSAFE`` / ``DISALLOWED``.
+"""
+from __future__ import annotations
+
+import resource
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from ..game.timed_game import TimedGame
+
+UNSAFE = -1
+DISALLOWED = -2
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Budgets that stop an engine cleanly with an 'inconclusive' verdict."""
+
+    max_states: int = 20_000_000
+    time_limit: float = 600.0  # seconds
+    max_memory_gb: float = 16.0
+    progress: bool = False
+    chunk: int = 32_768  # states expanded per batch
+
+
+@dataclass
+class EngineStats:
+    """What an engine did: states, transitions, time per phase, peak memory."""
+
+    states: int = 0
+    states_per_layer: list[int] = field(default_factory=list)
+    transitions: int = 0
+    seconds: dict[str, float] = field(default_factory=dict)
+    peak_memory_mb: float = 0.0
+    stopped_by: Optional[str] = None  # "state budget", "time limit", "memory budget", "interrupt"
+
+    def add_time(self, phase: str, seconds: float) -> None:
+        self.seconds[phase] = self.seconds.get(phase, 0.0) + seconds
+
+    def to_dict(self) -> dict:
+        return {
+            "states": self.states,
+            "states_per_layer": list(self.states_per_layer),
+            "transitions": self.transitions,
+            "seconds": {k: round(v, 4) for k, v in self.seconds.items()},
+            "peak_memory_mb": round(self.peak_memory_mb, 1),
+            "stopped_by": self.stopped_by,
+        }
+
+
+def peak_memory_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+@dataclass(eq=False)
+class GameGraph:
+    """The explored game: layers of states and their successor codes."""
+
+    game: TimedGame
+    layers: list[np.ndarray]
+    succ: list[np.ndarray]  # (N_t, A, M) int32, for t < len(layers) - 1
+    goal: list[np.ndarray]  # (N_t, A, M) bool: goal at some time step of the period
+    goal_safe: list[np.ndarray]  # (N_t, A, M) bool: goal before anything unsafe
+    root_offroad: bool
+    root_collide: bool
+    root_goal: bool
+    stats: EngineStats
+    complete: bool  # every layer up to the horizon was expanded
+
+    @property
+    def horizon(self) -> int:
+        return self.game.horizon
+
+    @property
+    def root_safe(self) -> bool:
+        return not (self.root_offroad or self.root_collide)
+
+    def index_of(self, t: int, q: np.ndarray) -> int:
+        """Index of fixed-point state ``q`` in layer ``t`` (-1 if absent)."""
+        hits = np.flatnonzero((self.layers[t] == np.asarray(q, dtype=np.int64)).all(axis=1))
+        return int(hits[0]) if len(hits) else -1
+
+    def to_csr(self, t: int) -> tuple[np.ndarray, np.ndarray]:
+        """(indptr, indices) over (state, action) rows of layer ``t``: successor indices, -1 unsafe."""
+        s = self.succ[t]
+        n, a, m = s.shape
+        rows = s.reshape(n * a, m)
+        keep = rows[:, 0] != DISALLOWED
+        counts = np.where(keep, m, 0)
+        indptr = np.concatenate([[0], np.cumsum(counts)])
+        return indptr, rows[keep].ravel()
+
+
+class _Stop(Exception):
+    def __init__(self, reason: str):
+        self.reason = reason
+
+
+def unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(unique rows, inverse) of an int64 (K, D) array, packing rows into one key when they fit."""
+    if len(rows) == 0:
+        return rows, np.zeros(0, dtype=np.int64)
+    lo = rows.min(axis=0)
+    span = rows.max(axis=0) - lo + 1
+    bits = np.ceil(np.log2(span.astype(float) + 1)).sum()
+    if bits <= 62:
+        key = np.zeros(len(rows), dtype=np.int64)
+        for d in range(rows.shape[1]):
+            key = key * int(span[d]) + (rows[:, d] - lo[d])
+        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        return rows[first], inverse.ravel()
+    view = np.ascontiguousarray(rows).view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1])))
+    _, first, inverse = np.unique(view.ravel(), return_index=True, return_inverse=True)
+    return rows[first], inverse.ravel()
+
+
+def explore(game: TimedGame, limits: Limits | None = None) -> GameGraph:
+    """Build the game DAG up to the horizon (or until a limit stops it)."""
+    limits = limits or Limits()
+    stats = EngineStats()
+    start = time.perf_counter()
+    q0 = game.initial_state()
+    off0, col0, goal0 = game.check_states(q0[None, :], 0)
+    layers = [q0[None, :]]
+    succ: list[np.ndarray] = []
+    goals: list[np.ndarray] = []
+    goals_safe: list[np.ndarray] = []
+    stats.states = 1
+    stats.states_per_layer = [1]
+    complete = False
+    bar = None
+    if limits.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=game.horizon, desc="explore", unit="layer", leave=False, delay=0.5)
+    try:
+        if off0[0] or col0[0]:
+            complete = True  # nothing to expand: the initial state is already unsafe
+        else:
+            for t in range(game.horizon):
+                _expand_layer(game, t, layers, succ, goals, goals_safe, stats, limits, start)
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(states=stats.states)
+            complete = True
+    except _Stop as stop:
+        stats.stopped_by = stop.reason
+    except KeyboardInterrupt:
+        stats.stopped_by = "interrupt"
+    finally:
+        if bar is not None:
+            bar.close()
+    stats.add_time("explore", time.perf_counter() - start)
+    stats.peak_memory_mb = peak_memory_mb()
+    return GameGraph(game, layers, succ, goals, goals_safe, bool(off0[0]), bool(col0[0]), bool(goal0[0]),
+                     stats, complete)
+
+
+def _expand_layer(game, t, layers, succ, goals, goals_safe, stats, limits, start) -> None:
+    states = layers[t]
+    n = len(states)
+    a, m = game.n_actions, game.n_moves
+    codes = np.full((n, a, m), DISALLOWED, dtype=np.int32)
+    goal = np.zeros((n, a, m), dtype=bool)
+    goal_safe = np.zeros((n, a, m), dtype=bool)
+    candidates = []
+    where = []
+    for lo in range(0, n, limits.chunk):
+        hi = min(n, lo + limits.chunk)
+        tr = game.successors(states[lo:hi], t)
+        allowed = np.broadcast_to(tr.allowed[:, :, None], tr.unsafe.shape)
+        unsafe = tr.unsafe & allowed
+        valid = allowed & ~tr.unsafe
+        block = codes[lo:hi]
+        block[unsafe] = UNSAFE
+        goal[lo:hi] = tr.goal & allowed
+        goal_safe[lo:hi] = tr.goal_safe & allowed
+        idx = np.flatnonzero(valid.ravel())
+        candidates.append(tr.nxt.reshape(-1, tr.nxt.shape[-1])[idx])
+        where.append(idx + lo * a * m)
+        stats.transitions += int(allowed.sum())
+        _check_limits(stats, limits, start)
+    rows = np.concatenate(candidates) if candidates else np.zeros((0, game.dim), dtype=np.int64)
+    flat_where = np.concatenate(where) if where else np.zeros(0, dtype=np.int64)
+    nxt, inverse = unique_rows(rows)
+    codes.reshape(-1)[flat_where] = inverse.astype(np.int32)
+    succ.append(codes)
+    goals.append(goal)
+    goals_safe.append(goal_safe)
+    layers.append(nxt)
+    stats.states += len(nxt)
+    stats.states_per_layer.append(len(nxt))
+    _check_limits(stats, limits, start)
+
+
+def _check_limits(stats: EngineStats, limits: Limits, start: float) -> None:
+    if stats.states > limits.max_states:
+        raise _Stop("state budget")
+    if time.perf_counter() - start > limits.time_limit:
+        raise _Stop("time limit")
+    if peak_memory_mb() > limits.max_memory_gb * 1024:
+        raise _Stop("memory budget")

@@ -1,0 +1,210 @@
+"""offroad and collide for batches of ego poses, on the numba geometry kernels.
+
+* offroad: the ego rectangle is not covered by the drivable area (RoadIndex).
+* collide, by ``options.collision``:
+  - ``exact``: separating-axis test of the ego rectangle against every
+    obstacle's convex occupancy at that time step, within ``safety_margin``;
+  - ``circles``: CommonRoad-style circle cover of the ego (3 circles) against
+    the obstacles' bounding circles, within ``safety_margin``;
+  - ``paper``: the paper's two approximation circles per vehicle and its
+    threshold on the distance of their centres (``circle_threshold``, 2 m).
+Nondeterministic opponents are not in the obstacle table; their rectangles
+come with the state and are tested pairwise.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Iterable, Optional
+
+import numpy as np
+from numba import njit
+
+from ..geometry.corners import vehicle_corners
+from ..scenario.shapes import Rectangle
+from ..scenario.task import PlanningTask
+from .options import GameOptions
+
+EGO_CIRCLES = 3
+
+
+class Predicates:
+    def __init__(self, task: PlanningTask, options: GameOptions, time_steps: Iterable[int],
+                 exclude_ids: set[int] = frozenset()):
+        from ..geometry.obstacles import ObstacleTable
+        from ..geometry.road_index import RoadIndex
+
+        veh = task.ego.vehicle
+        self.length, self.width = veh.length, veh.width
+        self.mode = options.collision
+        self.margin = float(options.safety_margin)
+        self.threshold = float(options.circle_threshold)
+        self.road = RoadIndex.from_area(task.road.drivable_area)
+        others = tuple(o for o in task.dynamic_obstacles if o.id not in exclude_ids)
+        replay_task = dataclasses.replace(task, dynamic_obstacles=others)
+        steps = list(time_steps)
+        self.table = ObstacleTable.from_task(replay_task, steps)
+        if self.mode == "paper":
+            self._paper_rects = _paper_obstacle_rects(replay_task, steps)
+        from ..geometry.circles import circle_cover
+
+        self._cover_offsets, self._cover_radius = circle_cover(self.length, self.width, EGO_CIRCLES)
+
+    # ---------------------------------------------------------------- ego only
+    def corners(self, x, y, th) -> np.ndarray:
+        return vehicle_corners(np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(y, dtype=float),
+                               np.ascontiguousarray(th, dtype=float), self.length, self.width)
+
+    def offroad(self, corners: np.ndarray) -> np.ndarray:
+        return ~self.road.on_road(corners)
+
+    def collide_obstacles(self, x, y, th, corners, time_step: int) -> np.ndarray:
+        if self.mode == "exact":
+            return self.table.collide(corners, time_step, self.margin)
+        if self.mode == "circles":
+            return self.table.collide_circles(self._ego_circles(x, y, th), self._cover_radius, time_step,
+                                              self.margin)
+        rects = self._paper_rects.get(time_step)
+        if rects is None or len(rects) == 0:
+            return np.zeros(len(x), dtype=bool)
+        return _paper_collide(np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(th),
+                              self.length, self.width, rects, self.threshold)
+
+    def _ego_circles(self, x, y, th) -> np.ndarray:
+        c, s = np.cos(th), np.sin(th)
+        off = self._cover_offsets
+        return np.stack([x[:, None] + c[:, None] * off[None, :], y[:, None] + s[:, None] * off[None, :]], axis=-1)
+
+    # ------------------------------------------------------- with opponents
+    def unsafe(self, x, y, th, time_step: int, opponent_corners: Optional[list] = None):
+        """(offroad, collide) for flat arrays of ego poses; opponents given per state as (N, 4, 2)."""
+        x, y, th = (np.ascontiguousarray(np.ravel(a), dtype=float) for a in (x, y, th))
+        corners = self.corners(x, y, th)
+        off = self.offroad(corners)
+        col = self.collide_obstacles(x, y, th, corners, time_step)
+        for oc in opponent_corners or ():
+            col |= self._pairwise(corners, np.ascontiguousarray(oc.reshape(-1, 4, 2)))
+        return off, col
+
+    def unsafe_actions_moves(self, x, y, th, time_step: int, n: int, a: int, m: int, opponents=None):
+        """(offroad, collide) shaped (n, a, m) for ego poses (n * a,) and opponents (n, a, m, 4, 2) each."""
+        x, y, th = (np.ascontiguousarray(v, dtype=float) for v in (x, y, th))
+        corners = self.corners(x, y, th)
+        off = self.offroad(corners).reshape(n, a, 1)
+        col = self.collide_obstacles(x, y, th, corners, time_step).reshape(n, a, 1)
+        off = np.broadcast_to(off, (n, a, m))
+        col = np.broadcast_to(col, (n, a, m)).copy()
+        if opponents:
+            ego = np.broadcast_to(corners.reshape(n, a, 1, 4, 2), (n, a, m, 4, 2)).reshape(-1, 4, 2)
+            ego = np.ascontiguousarray(ego)
+            for oc in opponents:
+                col |= self._pairwise(ego, np.ascontiguousarray(oc.reshape(-1, 4, 2))).reshape(n, a, m)
+        return off, col
+
+    def _pairwise(self, ego: np.ndarray, other: np.ndarray) -> np.ndarray:
+        if self.mode == "paper":
+            return _pairwise_paper(ego, other, self.threshold)
+        return _pairwise_sat(ego, other, self.margin)
+
+
+# ----------------------------------------------------------------------- kernels
+@njit(cache=True)
+def _pairwise_sat(a, b, margin):
+    from ..geometry.sat import convex_overlap
+
+    n = a.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        out[i] = convex_overlap(a[i], b[i], 4, margin)
+    return out
+
+
+@njit(cache=True)
+def _pairwise_paper(a, b, threshold):
+    """The paper's test between two rectangles given by corners: centres +-r/4 along the heading."""
+    n = a.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        out[i] = _paper_pair(a[i], b[i], threshold)
+    return out
+
+
+@njit(cache=True)
+def _rect_params(c):
+    cx = 0.25 * (c[0, 0] + c[1, 0] + c[2, 0] + c[3, 0])
+    cy = 0.25 * (c[0, 1] + c[1, 1] + c[2, 1] + c[3, 1])
+    lx, ly = c[1, 0] - c[0, 0], c[1, 1] - c[0, 1]
+    wx, wy = c[3, 0] - c[0, 0], c[3, 1] - c[0, 1]
+    length = np.sqrt(lx * lx + ly * ly)
+    width = np.sqrt(wx * wx + wy * wy)
+    th = np.arctan2(ly, lx)
+    return cx, cy, th, length, width
+
+
+@njit(cache=True)
+def _paper_radius(length, width):
+    d = np.sqrt((length / 3.0 / 2.0) ** 2 + (width / 2.0) ** 2)
+    return np.floor(d * 10.0 + 0.5) / 10.0 + 0.1
+
+
+@njit(cache=True)
+def _paper_pair(ca, cb, threshold):
+    ax, ay, ath, al, aw = _rect_params(ca)
+    bx, by, bth, bl, bw = _rect_params(cb)
+    ra = _paper_radius(al, aw) / 4.0
+    rb = _paper_radius(bl, bw) / 4.0
+    best = 1e300
+    for sa in (-1.0, 1.0):
+        for sb in (-1.0, 1.0):
+            dx = (ax + sa * ra * np.cos(ath)) - (bx + sb * rb * np.cos(bth))
+            dy = (ay + sa * ra * np.sin(ath)) - (by + sb * rb * np.sin(bth))
+            best = min(best, np.sqrt(dx * dx + dy * dy))
+    return best < threshold
+
+
+@njit(cache=True)
+def _paper_collide(x, y, th, length, width, rects, threshold):
+    """Ego poses against obstacle rectangles rows [cx, cy, theta, length, width] (paper circles)."""
+    n = x.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    ra = _paper_radius(length, width) / 4.0
+    for i in range(n):
+        hit = False
+        for r in range(rects.shape[0]):
+            rb = _paper_radius(rects[r, 3], rects[r, 4]) / 4.0
+            for sa in (-1.0, 1.0):
+                for sb in (-1.0, 1.0):
+                    dx = (x[i] + sa * ra * np.cos(th[i])) - (rects[r, 0] + sb * rb * np.cos(rects[r, 2]))
+                    dy = (y[i] + sa * ra * np.sin(th[i])) - (rects[r, 1] + sb * rb * np.sin(rects[r, 2]))
+                    if np.sqrt(dx * dx + dy * dy) < threshold:
+                        hit = True
+            if hit:
+                break
+        out[i] = hit
+    return out
+
+
+def _paper_obstacle_rects(task: PlanningTask, steps: list[int]) -> dict[int, np.ndarray]:
+    """Per time step, obstacles as oriented rectangles [cx, cy, theta, length, width] (bounding for non-rectangles)."""
+    import shapely
+
+    def rect_of(shape) -> list[float]:
+        if isinstance(shape, Rectangle):
+            return [shape.center[0], shape.center[1], shape.orientation, shape.length, shape.width]
+        mrr = shapely.minimum_rotated_rectangle(shape.to_shapely())
+        c = np.array(mrr.exterior.coords)[:4]
+        e1, e2 = c[1] - c[0], c[2] - c[1]
+        l1, l2 = np.hypot(*e1), np.hypot(*e2)
+        th = np.arctan2(e1[1], e1[0]) if l1 >= l2 else np.arctan2(e2[1], e2[0])
+        ctr = c.mean(axis=0)
+        return [ctr[0], ctr[1], th, max(l1, l2), min(l1, l2)]
+
+    static = [rect_of(o.shape) for o in task.static_obstacles]
+    out = {}
+    for ts in steps:
+        rows = list(static)
+        for o in task.dynamic_obstacles:
+            occ = o.occupancy_at(ts)
+            if occ is not None:
+                rows.append(rect_of(occ))
+        out[ts] = np.array(rows, dtype=float).reshape(-1, 5)
+    return out

@@ -4,7 +4,9 @@ One *period evaluation* is one (state, action) pair advanced by one period of
 ``--samples`` samples (all intermediate samples produced); one *sample
 evaluation* is one (state, action) pair advanced by one ``dt``.  ``compile_s`` is
 the first call on a tiny input (numba compilation, or loading numba's on-disk
-cache when it is warm: see the cache hits/misses), measured before the timed runs.
+cache when it is warm: see the cache hits/misses), measured before the timed runs;
+numba's one-off start-up is printed first as ``numba_init_s``.  Timed runs are the
+best of ``--repeat``.
 
 Usage: python benchmarks/kernels.py [--states 20000] [--actions 9] [--samples 5] [--dt 0.1] [--substeps 4]
 """
@@ -44,6 +46,11 @@ def unicycle_batched(states, accelerations, yaw_rates, dt, n):
                 out[i, k, j, 2] = th1
                 out[i, k, j, 3] = v1
     return out
+
+
+@njit(cache=True)
+def _noop(x):
+    return x + 1.0
 
 
 def unicycle_python_loop(states, accelerations, yaw_rates, dt, n):
@@ -110,6 +117,10 @@ def main() -> None:
     ang = rng.uniform(-np.pi, np.pi, na)
     pm_inputs = np.column_stack([a_hi * np.cos(ang), a_hi * np.sin(ang)])
     pm_inputs[0] = 0.0
+
+    t = time.perf_counter()
+    _noop(1.0)
+    print(f"numba_init_s {time.perf_counter() - t:.3f} (first jitted call: runtime start-up, not in compile_s below)")
 
     # ---- unicycle (closed form)
     t = time.perf_counter()

@@ -66,3 +66,38 @@ def plan_to_trajectory(model: GameModel, plan: Plan) -> EgoTrajectory:
 
 def heading_wrap(theta: float) -> float:
     return math.atan2(math.sin(theta), math.cos(theta))
+
+
+def run_to_trajectory(game, run) -> EgoTrajectory:
+    """Sample a synthesised run at every dt: the game's own sub-steps, rounded states at period ends."""
+    dyn = game.dynamics
+    rows = [dyn.pose(game.ego_real(run.qstates[0][None, :]))]
+    deltas = []
+    is_ks = dyn.kind == "ks"
+    if is_ks:
+        deltas.append(game.ego_real(run.qstates[0][None, :])[:, 2])
+    for t, (a, m) in enumerate(zip(run.actions, run.moves)):
+        tr = game.successors(run.qstates[t][None, :], t, keep_sub=True)
+        sub = np.asarray(tr.sub[0, a, m])  # (k, D_ego)
+        rows.append(dyn.pose(sub))
+        if is_ks:
+            deltas.append(sub[:, 2])
+    x = np.concatenate([np.ravel(r[0]) for r in rows])
+    y = np.concatenate([np.ravel(r[1]) for r in rows])
+    th = np.concatenate([np.ravel(r[2]) for r in rows])
+    v = np.concatenate([np.ravel(r[3]) for r in rows])
+    states = np.column_stack([x, y, th, v])
+    dt = game.task.dt
+    acc = np.append(np.diff(v) / dt, 0.0)
+    yaw = np.append(np.diff(np.unwrap(th)) / dt, 0.0)
+    if len(states) > 1:
+        acc[-1], yaw[-1] = acc[-2], yaw[-2]
+    wheelbase = game.task.ego.vehicle.wheelbase
+    if is_ks:
+        steer = np.concatenate([np.ravel(d) for d in deltas])
+    else:
+        steer = np.where(v > 1e-6, np.arctan(yaw * wheelbase / np.maximum(v, 1e-6)), 0.0)
+    steps = np.arange(game.t0, game.t0 + len(states))
+    hits = game.task.goal.reached_many(steps, x, y, th, v)
+    goal_ts = int(steps[np.argmax(hits)]) if hits.any() else None
+    return EgoTrajectory(steps, states, acc, yaw, steer, goal_ts)

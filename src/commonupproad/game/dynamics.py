@@ -61,6 +61,17 @@ class Dynamics:
     def initial_state(self) -> np.ndarray:
         return self.to_fixed(self.initial_real(self.task.ego.initial_state)[None, :])[0]
 
+    def heading_ok(self, sub: np.ndarray) -> np.ndarray:
+        """(N, A) guard of the heading window at the period's end (all True without a window)."""
+        w = self.options.heading_window
+        _, _, th, _ = self.pose(sub[:, :, -1])
+        if w is None:
+            return np.ones(th.shape, dtype=bool)
+        h0 = self.heading0
+        return np.abs(np.arctan2(np.sin(th - h0), np.cos(th - h0))) <= w + 1e-9
+
+    heading0 = 0.0
+
     def step(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
 
@@ -105,6 +116,7 @@ class UnicycleDynamics(Dynamics):
         v0, v1 = real[:, 3][:, None], sub[:, :, -1, 3]
         allowed = (v1 >= 0.0) & (v1 <= self.v_max)
         allowed &= np.abs(yaw)[None, :] <= np.minimum(v0, v1) * self.yaw_per_speed + 1e-12
+        allowed &= self.heading_ok(sub)
         return self._finish(sub, allowed)
 
 
@@ -170,7 +182,7 @@ class PaperDynamics(Dynamics):
     def step(self, q):
         ints = paper_step_kernel(np.ascontiguousarray(q, dtype=np.int64), self.yaw_steps, self.k)
         sub = ints.astype(float) * 0.01
-        allowed = np.ones((len(q), self.n_actions), dtype=bool)
+        allowed = self.heading_ok(sub)
         return sub, ints[:, :, -1, :].copy(), allowed
 
 
@@ -216,6 +228,11 @@ class KSDynamics(Dynamics):
         sub = ks_successors(real, self.inputs, self.dt, self.k, self.substeps, self.bounds)
         v1 = sub[:, :, -1, 3]
         allowed = (sub[:, :, :, 3].min(axis=2) >= -1e-9) & (v1 <= self.v_max)
+        # the drivability checker's friction circle: a^2 + (v psi')^2 <= a_max^2 at every sample
+        v, delta = sub[:, :, :, 3], sub[:, :, :, 2]
+        lateral = v * v * np.tan(delta) / self.bounds[0]
+        a = self.inputs[:, 1][None, :, None]
+        allowed &= (a * a + lateral * lateral <= self.task.ego.vehicle.a_max ** 2).all(axis=2)
         return self._finish(sub, allowed)
 
 

@@ -41,6 +41,8 @@ class GameOptions:
     v_max: Optional[float] = None
     #: the paper's preset keeps the speed constant
     constant_speed: bool = False
+    #: the paper's orientation rule: the heading stays within +-window (rad) of the initial heading
+    heading_window: Optional[float] = None
     name: str = "custom"
 
     def validate(self) -> "GameOptions":
@@ -67,6 +69,8 @@ class GameOptions:
             raise InputError(f"safety margin must be a non-negative number (got {self.safety_margin})")
         if self.max_opponents < 0:
             raise InputError("max_opponents must be >= 0")
+        if self.heading_window is not None and not self.heading_window >= 0:
+            raise InputError(f"heading window must be non-negative (got {self.heading_window})")
         if self.v_max is not None and not self.v_max > 0:
             raise InputError(f"v_max must be positive (got {self.v_max})")
         return self
@@ -102,6 +106,7 @@ PRESETS: dict[str, GameOptions] = {
         collision="paper",
         circle_threshold=2.0,
         constant_speed=True,
+        heading_window=0.2,
         name="paper",
     ),
     # ours: CommonRoad's KS model, 3 steering rates x 3 accelerations, fine fixed point, exact geometry

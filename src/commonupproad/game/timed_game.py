@@ -53,6 +53,8 @@ class TimedGame:
         self.dynamics: Dynamics = make_dynamics(task, self.options)
         self.opponents = Opponents(task, self.options)
         self.initial_vehicle_state = initial or task.ego.initial_state
+        q0 = self.dynamics.to_fixed(self.dynamics.initial_real(self.initial_vehicle_state)[None, :])
+        self.dynamics.heading0 = float(self.dynamics.pose(self.dynamics.to_real(q0))[2][0])
         self.t0 = self.initial_vehicle_state.time_step
         self.k = self.options.period_steps
         self.period = task.dt * self.k

@@ -31,7 +31,13 @@ by the parity of its centre (a horizontal scan line per grid row).
 
 Sound: True implies the rectangle is covered (shapely ``covered_by``); a
 covered rectangle is reported False only when the boundary comes within
-``tol`` (~1e-9 m) of it.
+sqrt(2) * ``tol`` (~1.4e-9 m) of it (``tol`` bounds a separating-axis gap,
+which understates the distance by at most 45 degrees here).
+
+Requirements: ``corners`` are convex quadrilaterals (vehicle rectangles,
+either orientation); the area is a valid (Multi)Polygon (``from_area``
+repairs an invalid one with ``make_valid``), so that even-odd parity is
+membership.
 """
 from __future__ import annotations
 
@@ -388,6 +394,8 @@ class RoadIndex:
         nx = int(math.ceil((w + 3.0 * cell) / cell)) + 1
         ny = int(math.ceil((h + 3.0 * cell) / cell)) + 1
         ncell = nx * ny
+        if ncell > max_cells:
+            raise ValueError(f"cell_size {cell} m gives {ncell} cells > max_cells = {max_cells}")
         counts = np.zeros(ncell, dtype=np.int64)
         dummy = np.zeros(0, dtype=np.int32)
         _rasterize(segs, x0, y0, cell, nx, ny, pad, counts, counts, dummy, False)

@@ -6,8 +6,8 @@ two convex shapes are more than ``margin`` apart:
 * some edge normal of either shape separates them by more than
   ``margin + SAT_TOL`` (a gap along a unit axis never exceeds the Euclidean
   distance, so this proves distance > margin), or
-* with ``margin > 0``, they are disjoint (separated by an edge normal) and
-  their exact Euclidean distance (least vertex-to-edge distance) exceeds
+* they are disjoint (some edge normal separates them, by less) and their
+  exact Euclidean distance (least vertex-to-edge distance) exceeds
   ``margin + SAT_TOL``.
 
 So False implies distance > margin (sound), and True implies distance <=
@@ -102,9 +102,10 @@ def convex_overlap(rect, poly, k, margin):
     g = convex_gap(rect, poly, k)
     if g > lim:
         return False
-    if margin <= 0.0 or g <= 0.0:
+    if g <= 0.0:
         return True
-    # disjoint, but the axis gap is not enough: decide by the exact distance
+    # disjoint, but the axis gap does not prove it (the best axis may understate the distance,
+    # e.g. corner to corner): decide by the exact distance
     d2 = min(_vertex_edge_dist2(rect, 4, poly, k), _vertex_edge_dist2(poly, k, rect, 4))
     return not (d2 > lim * lim)
 

@@ -66,24 +66,37 @@ def info(scenario: Path, as_json: bool) -> None:
               help="Directory for scenario_with_plan.xml, solution.xml, plan.gif, report.json.")
 @click.option("--planning-problem", "planning_problem", type=int, default=None,
               help="Planning problem id (default: the first in the file).")
+@click.option("--engine", type=click.Choice(["synthesis", "dfs"]), default="synthesis", show_default=True,
+              help="synthesis: exhaustive game solving + exact DP; dfs: goal-directed depth-first search.")
+@click.option("--preset", default=None, help="Game preset: default (KS, 9 actions), paper, thin (unicycle).")
 @click.option("--horizon", type=int, default=None, help="Number of periods to plan (the paper's MAXT).")
 @click.option("--period-steps", type=int, default=None, help="Scenario time steps per period.")
 @click.option("--margin", type=float, default=None, help="Safety margin around obstacles (m).")
+@click.option("--collision", type=click.Choice(["exact", "circles", "paper"]), default=None,
+              help="Collision test (synthesis engine).")
+@click.option("--opponents", type=click.Choice(["replay", "nondeterministic"]), default=None,
+              help="Other vehicles replay their predictions, or choose moves along their paths.")
 @click.option("--accelerations", default=None, metavar="A,B,...",
               help="Controller accelerations in m/s^2, e.g. -3,0,2.")
-@click.option("--yaw-rates", default=None, metavar="W,V,...", help="Controller yaw rates in rad/s, e.g. -0.3,0,0.3.")
-@click.option("--state-budget", type=int, default=500_000, show_default=True, help="Max states to expand.")
-@click.option("--time-limit", type=float, default=300.0, show_default=True, help="Max search time (s).")
+@click.option("--yaw-rates", default=None, metavar="W,V,...",
+              help="Yaw rates in rad/s (unicycle models), e.g. -0.3,0,0.3.")
+@click.option("--steering-rates", default=None, metavar="S,T,...",
+              help="Steering rates in rad/s (KS model), e.g. -0.4,0,0.4.")
+@click.option("--state-budget", type=int, default=5_000_000, show_default=True, help="Max states to store.")
+@click.option("--time-limit", type=float, default=300.0, show_default=True, help="Max solving time (s).")
 @click.option("--no-gif", is_flag=True, help="Do not render plan.gif.")
 @click.option("--json", "as_json", is_flag=True, help="Print the JSON report to stdout.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Path,
-         planning_problem: Optional[int], horizon: Optional[int], period_steps: Optional[int],
-         margin: Optional[float], accelerations: Optional[str], yaw_rates: Optional[str], state_budget: int, time_limit: float, no_gif: bool, as_json: bool,
-         quiet: bool) -> int:
+         planning_problem: Optional[int], engine: str, preset: Optional[str], horizon: Optional[int],
+         period_steps: Optional[int], margin: Optional[float], collision: Optional[str], opponents: Optional[str],
+         accelerations: Optional[str], yaw_rates: Optional[str], steering_rates: Optional[str], state_budget: int,
+         time_limit: float, no_gif: bool, as_json: bool, quiet: bool) -> int:
     """Find a safe plan on SCENARIO (or --demo) and write it back as CommonRoad files and a GIF."""
+    from .engine.explore import Limits
     from .engine.search import SearchLimits
     from .game.config import GameConfig
+    from .game.options import preset as make_preset
     from .planning import prepare_output_dir, run_plan
     from .scenario.demos import DEFAULT_DEMO, DEMOS, write_demo
 
@@ -96,23 +109,59 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
         _fail(f"--state-budget must be at least 1 (got {state_budget})")
     if not time_limit > 0:
         _fail(f"--time-limit must be positive (got {time_limit})")
-    game = {}
+    acc = _floats("--accelerations", accelerations)
+    yaw = _floats("--yaw-rates", yaw_rates)
+    steer = _floats("--steering-rates", steering_rates)
+    name = None
     if demo:
         name = demo_name or DEFAULT_DEMO
         if name not in DEMOS:
             _fail(f"unknown demo {name!r} (known: {', '.join(DEMOS)})")
-        game = dict(DEMOS[name].game)
-    config = GameConfig(**game).with_(
-        horizon=horizon, period_steps=period_steps, safety_margin=margin,
-        accelerations=_floats("--accelerations", accelerations), yaw_rates=_floats("--yaw-rates", yaw_rates),
-    ).validate()
+    progress = not quiet and not as_json and sys.stderr.isatty()
+    if engine == "dfs":
+        config = GameConfig(**(DEMOS[name].dfs if demo else {})).with_(
+            horizon=horizon, period_steps=period_steps, safety_margin=margin, accelerations=acc, yaw_rates=yaw,
+        ).validate()
+        options, limits = config, SearchLimits(max_states=state_budget, time_limit=time_limit, progress=progress)
+    else:
+        game = dict(DEMOS[name].game) if demo else {}
+        demo_preset = game.pop("preset", "default")
+        if preset is not None and preset != demo_preset:
+            game = {}  # another preset: the demo's tuning does not apply
+        base = make_preset(preset or demo_preset, **game)
+        inputs = _inputs(base.dynamics, acc, yaw, steer, base.inputs)
+        options = base.with_(horizon=horizon, period_steps=period_steps, safety_margin=margin, collision=collision,
+                             opponents=opponents, inputs=inputs,
+                             action_names=() if inputs is not None else None).validate()
+        limits = Limits(max_states=state_budget, time_limit=time_limit, progress=progress)
     if demo:  # options are valid: only now write anything
         scenario = write_demo(name, prepare_output_dir(out))
-    limits = SearchLimits(max_states=state_budget, time_limit=time_limit,
-                          progress=not quiet and not as_json and sys.stderr.isatty())
-    report = run_plan(scenario, out, planning_problem, config, limits, gif=not no_gif)
+    report = run_plan(scenario, out, planning_problem, options, limits, gif=not no_gif, engine=engine)
     click.echo(report.to_json() if as_json else report.to_text())
     return report.exit_code
+
+
+def _inputs(dynamics: str, acc, yaw, steer, current) -> Optional[tuple[tuple[float, float], ...]]:
+    """The action grid from --accelerations / --yaw-rates / --steering-rates, or None to keep the preset's."""
+    if acc is None and yaw is None and steer is None:
+        return None
+    first = {a for a, _ in current}
+    second = {b for _, b in current}
+    if dynamics == "ks":
+        if yaw is not None:
+            _fail("--yaw-rates applies to unicycle models; use --steering-rates with the KS model")
+        steer = steer if steer is not None else tuple(sorted(first))
+        acc = acc if acc is not None else tuple(sorted(second))
+        return tuple((s, a) for s in steer for a in acc)
+    if dynamics == "pm":
+        if yaw is not None or steer is not None:
+            _fail("the point-mass model takes --accelerations only")
+        return tuple((ax, ay) for ax in acc for ay in acc)
+    if steer is not None:
+        _fail("--steering-rates applies to the KS model; use --yaw-rates with unicycle models")
+    acc = acc if acc is not None else tuple(sorted(first))
+    yaw = yaw if yaw is not None else tuple(sorted(second))
+    return tuple((a, w) for a in acc for w in yaw)
 
 
 def main(argv: Optional[list[str]] = None) -> None:

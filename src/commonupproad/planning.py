@@ -10,16 +10,22 @@ from pathlib import Path
 from typing import Optional
 
 from . import __version__
+from .engine.explore import Limits
 from .engine.search import INCONCLUSIVE, NO_SAFE_PLAN, SearchLimits, SearchResult, plan_safe
+from .engine.synthesis_planner import synthesize
 from .errors import InputError
 from .game.config import GameConfig
 from .game.model import GameModel
+from .game.options import GameOptions, preset
+from .game.timed_game import TimedGame
 from .scenario.loader import read_scenario, task_from_commonroad
 
 SCENARIO_FILE = "scenario_with_plan.xml"
 SOLUTION_FILE = "solution.xml"
 GIF_FILE = "plan.gif"
 REPORT_FILE = "report.json"
+
+ENGINES = ("synthesis", "dfs")
 
 #: exit codes of ``commonupproad plan``
 EXIT_PLAN, EXIT_NO_PLAN, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
@@ -41,6 +47,8 @@ class PlanReport:
     seconds: dict
     outputs: dict
     notes: tuple[str, ...] = field(default=())
+    engine: str = "synthesis"
+    queries: dict = field(default_factory=dict)
     version: str = __version__
 
     @property
@@ -67,10 +75,18 @@ class PlanReport:
             lines.append(f"actions    {' '.join(self.actions)}")
         s = self.search
         stop = f", stopped by {s['stopped_by']}" if s.get("stopped_by") else ""
-        lines.append(
-            f"search     {s['states_expanded']} states expanded, {s['states_memoised']} memoised,"
-            f" {s['seconds']:.2f} s{stop}"
-        )
+        if self.engine == "synthesis":
+            secs = sum(s["seconds"].values())
+            lines.append(f"engine     {s['states']} states, {s['transitions']} transitions, {secs:.2f} s,"
+                         f" peak {s['peak_memory_mb']:.0f} MB{stop}")
+            for q, v in self.queries.items():
+                shown = f"{v:.1f}" if isinstance(v, float) else v
+                lines.append(f"query      {q}: {shown}")
+        else:
+            lines.append(
+                f"search     {s['states_expanded']} states expanded, {s['states_memoised']} memoised,"
+                f" {s['seconds']:.2f} s{stop}"
+            )
         for note in self.notes:
             lines.append(f"note       {note}")
         for name, path in self.outputs.items():
@@ -97,66 +113,104 @@ def run_plan(
     scenario_path: str | Path,
     out: str | Path,
     planning_problem_id: Optional[int] = None,
-    config: GameConfig | None = None,
-    limits: SearchLimits | None = None,
+    options: GameOptions | GameConfig | None = None,
+    limits: Limits | SearchLimits | None = None,
     gif: bool = True,
+    engine: str = "synthesis",
 ) -> PlanReport:
-    """Plan on one CommonRoad scenario and write the results into ``out``."""
-    config = (config or GameConfig()).validate()
+    """Plan on one CommonRoad scenario and write the results into ``out``.
+
+    ``engine="synthesis"`` (default) explores the game exhaustively, synthesises
+    the permissive safe strategy and picks the DP-optimal run under it;
+    ``engine="dfs"`` is the goal-directed depth-first search of the thin slice.
+    """
+    if engine not in ENGINES:
+        raise InputError(f"unknown engine {engine!r} (known: {', '.join(ENGINES)})")
     t_start = time.perf_counter()
     scenario, problems = read_scenario(scenario_path)
     task = task_from_commonroad(scenario, problems, Path(scenario_path), planning_problem_id)
+    if engine == "synthesis":
+        options = options if isinstance(options, GameOptions) else preset("default")
+        game = TimedGame(task, options.validate())
+    else:
+        config = (options if isinstance(options, GameConfig) else GameConfig()).validate()
     out = prepare_output_dir(out)  # only once the input is known to be good
     t_loaded = time.perf_counter()
-    model = GameModel(task, config)
-    result: SearchResult = plan_safe(model, limits)
-    t_searched = time.perf_counter()
+    seconds = {"load": t_loaded - t_start}
     outputs: dict[str, str] = {}
-    seconds = {"load": t_loaded - t_start, "search": t_searched - t_loaded}
-    goal_ts = None
-    if result.plan is not None:
-        from .commonroad.files import write_scenario_with_plan, write_solution
-        from .commonroad.trajectory import plan_to_trajectory
+    queries: dict = {}
+    if engine == "synthesis":
+        syn = synthesize(game, limits if isinstance(limits, Limits) else Limits(progress=False))
+        seconds["synthesis"] = time.perf_counter() - t_loaded
+        verdict, stats, notes = syn.verdict, syn.stats.to_dict(), list(syn.notes)
+        queries = {"control: A[] safe": syn.safe, "control: A<> goal under safe": syn.goal_guaranteed,
+                   "E<> goal under safe": syn.goal_possible, "minE(D) under safe": syn.value}
+        safe = syn.run is not None
+        names = tuple(game.action_names[a] for a in syn.run.actions) if safe else ()
+        period, horizon = game.period, game.horizon
+        traj = None
+        if safe:
+            from .commonroad.trajectory import run_to_trajectory
 
-        traj = plan_to_trajectory(model, result.plan)
+            traj = run_to_trajectory(game, syn.run)
+    else:
+        model = GameModel(task, config)
+        result: SearchResult = plan_safe(model, limits if isinstance(limits, SearchLimits) else None)
+        seconds["search"] = time.perf_counter() - t_loaded
+        verdict, stats, notes = result.verdict, result.stats.to_dict(), list(result.notes)
+        safe = result.plan is not None
+        names = tuple(model.actions[k].name for k in result.plan.actions) if safe else ()
+        period, horizon = model.period, model.horizon
+        traj = None
+        if safe:
+            from .commonroad.trajectory import plan_to_trajectory
+
+            traj = plan_to_trajectory(model, result.plan)
+    goal_ts = None
+    t_written = time.perf_counter()
+    if traj is not None:
+        from .commonroad.files import write_scenario_with_plan, write_solution
+
         goal_ts = traj.goal_time_step
         ego_id = write_scenario_with_plan(scenario, problems, task, traj, out / SCENARIO_FILE)
         outputs["scenario"] = str(out / SCENARIO_FILE)
         write_solution(task, traj, out / SOLUTION_FILE)
         outputs["solution"] = str(out / SOLUTION_FILE)
-        t_written = time.perf_counter()
-        seconds["write"] = t_written - t_searched
+        seconds["write"] = time.perf_counter() - t_written
         if gif:
             from .commonroad.animation import animate_plan
 
+            t_gif = time.perf_counter()
             animate_plan(scenario, problems, traj.time_steps, out / GIF_FILE, ego_id, traj.states)
             outputs["gif"] = str(out / GIF_FILE)
-            seconds["gif"] = time.perf_counter() - t_written
+            seconds["gif"] = time.perf_counter() - t_gif
     seconds["total"] = time.perf_counter() - t_start
     outputs["report"] = str(out / REPORT_FILE)
     report = PlanReport(
         scenario=str(scenario_path),
         scenario_id=task.scenario_id,
         planning_problem_id=task.ego.planning_problem_id,
-        verdict=result.verdict,
-        safe=result.plan is not None,
-        goal_reached=result.plan is not None and result.plan.goal_step is not None,
+        verdict=verdict,
+        safe=safe,
+        goal_reached=goal_ts is not None,
         goal_time_step=goal_ts,
-        horizon=model.horizon,
-        period_s=model.period,
-        actions=tuple(model.actions[k].name for k in result.plan.actions) if result.plan else (),
-        search=result.stats.to_dict(),
+        horizon=horizon,
+        period_s=period,
+        actions=names,
+        search=stats,
         seconds={k: round(v, 3) for k, v in seconds.items()},
         outputs=outputs,
-        notes=result.notes + _verdict_notes(result),
+        notes=tuple(notes) + _verdict_notes(verdict, stats),
+        engine=engine,
+        queries=queries,
     )
     (out / REPORT_FILE).write_text(report.to_json() + "\n")
     return report
 
 
-def _verdict_notes(result: SearchResult) -> tuple[str, ...]:
-    if result.verdict == INCONCLUSIVE:
-        return (f"inconclusive: stopped by {result.stats.stopped_by} before a safe plan was found",)
-    if result.verdict == NO_SAFE_PLAN:
-        return ("no action sequence stays on the road and collision-free for the whole horizon",)
+def _verdict_notes(verdict: str, stats: dict) -> tuple[str, ...]:
+    if verdict == INCONCLUSIVE:
+        return (f"inconclusive: stopped by {stats.get('stopped_by')} before a safe plan was found",)
+    if verdict == NO_SAFE_PLAN:
+        return ("no safe strategy exists: every way of playing the game leaves the road or collides",)
     return ()

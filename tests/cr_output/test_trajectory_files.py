@@ -19,7 +19,7 @@ from commonupproad.scenario.demos import DEMOS
 def planned(request, demo_dir):
     name = request.param
     task = load_task(demo_dir[name])
-    model = GameModel(task, GameConfig(**DEMOS[name].game))
+    model = GameModel(task, GameConfig(**DEMOS[name].dfs))
     result = plan_safe(model, SearchLimits(max_states=200_000))
     assert result.plan is not None
     return name, task, model, result.plan, plan_to_trajectory(model, result.plan)

@@ -31,7 +31,7 @@ def independent_check(task, traj):
 @pytest.mark.parametrize("name", sorted(DEMOS))
 def test_demo_plans_are_safe_and_reach_the_goal(demo_dir, name):
     task = load_task(demo_dir[name])
-    model = GameModel(task, GameConfig(**DEMOS[name].game))
+    model = GameModel(task, GameConfig(**DEMOS[name].dfs))
     result = plan_safe(model, SearchLimits(max_states=200_000, time_limit=120))
     assert result.verdict == GOAL_REACHED
     plan = result.plan
@@ -71,7 +71,7 @@ def test_initial_state_in_collision(tmp_path):
 
 def test_state_budget_stops_honestly(demo_dir):
     task = load_task(demo_dir["tjunction"])
-    model = GameModel(task, GameConfig(**DEMOS["tjunction"].game))
+    model = GameModel(task, GameConfig(**DEMOS["tjunction"].dfs))
     result = plan_safe(model, SearchLimits(max_states=20))
     assert result.stats.stopped_by == "state budget"
     assert result.verdict in (INCONCLUSIVE, SAFE_GOAL_UNKNOWN)
@@ -81,7 +81,7 @@ def test_state_budget_stops_honestly(demo_dir):
 
 def test_interrupt_gives_inconclusive(demo_dir, monkeypatch):
     task = load_task(demo_dir["tjunction"])
-    model = GameModel(task, GameConfig(**DEMOS["tjunction"].game))
+    model = GameModel(task, GameConfig(**DEMOS["tjunction"].dfs))
     calls = {"n": 0}
     original = model.expand
 

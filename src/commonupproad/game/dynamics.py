@@ -196,7 +196,7 @@ class KSDynamics(Dynamics):
 
     kind = "ks"
     labels = ("x", "y", "delta", "v", "psi")
-    substeps = 2  # RK4 steps per scenario time step
+    substeps = 1  # RK4 steps per scenario time step (error ~1e-5 m per 0.1 s at urban speeds)
 
     def __init__(self, task, options):
         super().__init__(task, options)

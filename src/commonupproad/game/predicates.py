@@ -19,7 +19,9 @@ from typing import Iterable, Optional
 import numpy as np
 from numba import njit
 
+from ..geometry.circles import paper_check_collision
 from ..geometry.corners import vehicle_corners
+from ..geometry.sat import convex_overlap
 from ..scenario.shapes import Rectangle
 from ..scenario.task import PlanningTask
 from .options import GameOptions
@@ -66,6 +68,7 @@ class Predicates:
         rects = self._paper_rects.get(time_step)
         if rects is None or len(rects) == 0:
             return np.zeros(len(x), dtype=bool)
+        # the paper's model tests the ego against every obstacle with its two circles
         return _paper_collide(np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(th),
                               self.length, self.width, rects, self.threshold)
 
@@ -109,8 +112,6 @@ class Predicates:
 # ----------------------------------------------------------------------- kernels
 @njit(cache=True)
 def _pairwise_sat(a, b, margin):
-    from ..geometry.sat import convex_overlap
-
     n = a.shape[0]
     out = np.zeros(n, dtype=np.bool_)
     for i in range(n):
@@ -120,12 +121,21 @@ def _pairwise_sat(a, b, margin):
 
 @njit(cache=True)
 def _pairwise_paper(a, b, threshold):
-    """The paper's test between two rectangles given by corners: centres +-r/4 along the heading."""
+    """The paper's check_collision between rectangles given by corners (converted to its integers)."""
     n = a.shape[0]
     out = np.zeros(n, dtype=np.bool_)
     for i in range(n):
-        out[i] = _paper_pair(a[i], b[i], threshold)
+        ax, ay, ath, al, aw = _rect_params(a[i])
+        bx, by, bth, bl, bw = _rect_params(b[i])
+        out[i] = paper_check_collision(_cm(ax), _cm(ay), _cm(ath), _cm(al), _cm(aw),
+                                       _cm(bx), _cm(by), _cm(bth), _cm(bl), _cm(bw), threshold * 100.0)
     return out
+
+
+@njit(cache=True)
+def _cm(v):
+    """Metres (or radians) to the paper's integers (x 100), rounding to the nearest integer."""
+    return np.int64(np.floor(v * 100.0 + 0.5))
 
 
 @njit(cache=True)
@@ -134,57 +144,28 @@ def _rect_params(c):
     cy = 0.25 * (c[0, 1] + c[1, 1] + c[2, 1] + c[3, 1])
     lx, ly = c[1, 0] - c[0, 0], c[1, 1] - c[0, 1]
     wx, wy = c[3, 0] - c[0, 0], c[3, 1] - c[0, 1]
-    length = np.sqrt(lx * lx + ly * ly)
-    width = np.sqrt(wx * wx + wy * wy)
-    th = np.arctan2(ly, lx)
-    return cx, cy, th, length, width
-
-
-@njit(cache=True)
-def _paper_radius(length, width):
-    d = np.sqrt((length / 3.0 / 2.0) ** 2 + (width / 2.0) ** 2)
-    return np.floor(d * 10.0 + 0.5) / 10.0 + 0.1
-
-
-@njit(cache=True)
-def _paper_pair(ca, cb, threshold):
-    ax, ay, ath, al, aw = _rect_params(ca)
-    bx, by, bth, bl, bw = _rect_params(cb)
-    ra = _paper_radius(al, aw) / 4.0
-    rb = _paper_radius(bl, bw) / 4.0
-    best = 1e300
-    for sa in (-1.0, 1.0):
-        for sb in (-1.0, 1.0):
-            dx = (ax + sa * ra * np.cos(ath)) - (bx + sb * rb * np.cos(bth))
-            dy = (ay + sa * ra * np.sin(ath)) - (by + sb * rb * np.sin(bth))
-            best = min(best, np.sqrt(dx * dx + dy * dy))
-    return best < threshold
+    return cx, cy, np.arctan2(ly, lx), np.sqrt(lx * lx + ly * ly), np.sqrt(wx * wx + wy * wy)
 
 
 @njit(cache=True)
 def _paper_collide(x, y, th, length, width, rects, threshold):
-    """Ego poses against obstacle rectangles rows [cx, cy, theta, length, width] (paper circles)."""
+    """Ego poses against obstacle rectangles (R, 5) int64 [cx_cm, cy_cm, theta_crad, length_cm, width_cm]."""
     n = x.shape[0]
     out = np.zeros(n, dtype=np.bool_)
-    ra = _paper_radius(length, width) / 4.0
+    lc, wc = _cm(length), _cm(width)
     for i in range(n):
-        hit = False
+        xi, yi, oi = _cm(x[i]), _cm(y[i]), _cm(th[i])
         for r in range(rects.shape[0]):
-            rb = _paper_radius(rects[r, 3], rects[r, 4]) / 4.0
-            for sa in (-1.0, 1.0):
-                for sb in (-1.0, 1.0):
-                    dx = (x[i] + sa * ra * np.cos(th[i])) - (rects[r, 0] + sb * rb * np.cos(rects[r, 2]))
-                    dy = (y[i] + sa * ra * np.sin(th[i])) - (rects[r, 1] + sb * rb * np.sin(rects[r, 2]))
-                    if np.sqrt(dx * dx + dy * dy) < threshold:
-                        hit = True
-            if hit:
+            if paper_check_collision(xi, yi, oi, lc, wc, rects[r, 0], rects[r, 1], rects[r, 2], rects[r, 3],
+                                     rects[r, 4], threshold * 100.0):
+                out[i] = True
                 break
-        out[i] = hit
     return out
 
 
 def _paper_obstacle_rects(task: PlanningTask, steps: list[int]) -> dict[int, np.ndarray]:
-    """Per time step, obstacles as oriented rectangles [cx, cy, theta, length, width] (bounding for non-rectangles)."""
+    """Per time step, obstacles as the paper's ST_RECTANGLE integers [cx, cy, theta, length, width] x 100
+    (the minimum rotated rectangle for non-rectangular shapes)."""
     import shapely
 
     def rect_of(shape) -> list[float]:
@@ -206,5 +187,5 @@ def _paper_obstacle_rects(task: PlanningTask, steps: list[int]) -> dict[int, np.
             occ = o.occupancy_at(ts)
             if occ is not None:
                 rows.append(rect_of(occ))
-        out[ts] = np.array(rows, dtype=float).reshape(-1, 5)
+        out[ts] = np.trunc(np.array(rows, dtype=float).reshape(-1, 5) * 100.0).astype(np.int64)  # d2i
     return out

@@ -171,8 +171,16 @@ class Demo:
     name: str
     description: str
     build: Callable[[], tuple[Scenario, PlanningProblemSet]]
-    #: game settings the demo was designed for (see ``game.GameConfig``)
+    #: synthesis settings the demo was designed for: a preset name and GameOptions overrides
     game: dict = field(default_factory=dict)
+    #: settings of the depth-first engine (``game.GameConfig``)
+    dfs: dict = field(default_factory=dict)
+
+    def options(self):
+        from ..game.options import preset
+
+        kw = dict(self.game)
+        return preset(kw.pop("preset", "default"), **kw)
 
     def write(self, directory: str | Path) -> Path:
         """Write the demo scenario as CommonRoad XML into ``directory`` and return its path."""
@@ -193,12 +201,15 @@ DEMOS: dict[str, Demo] = {
         "overtake",
         "two-lane road: overtake a parked car while a vehicle comes the other way",
         build_overtake,
+        {"preset": "thin", "period_steps": 8, "horizon": 6},
         {"period_steps": 5, "horizon": 10, "accelerations": (-3.0, 0.0, 2.0), "yaw_rates": (-0.3, 0.0, 0.3)},
     ),
     "tjunction": Demo(
         "tjunction",
         "T-junction: turn left across crossing traffic",
         build_tjunction,
+        {"preset": "thin", "period_steps": 8, "horizon": 7,
+         "inputs": tuple((a, w) for a in (-2.0, 0.0, 1.0) for w in (-1.0, 0.0, 1.0))},
         {"period_steps": 5, "horizon": 12, "accelerations": (-2.0, 0.0, 1.0), "yaw_rates": (-0.8, 0.0, 0.8)},
     ),
 }

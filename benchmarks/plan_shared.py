@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from commonupproad.engine import SearchLimits, plan_safe
-from commonupproad.game import GameConfig, GameModel
+from commonupproad.game import GameConfig, DFSModel
 from commonupproad.scenario import load_task
 
 
@@ -31,7 +31,7 @@ def main() -> None:
         t = time.perf_counter()
         task = load_task(f)
         load_s = time.perf_counter() - t
-        model = GameModel(task, GameConfig())
+        model = DFSModel(task, GameConfig())
         r = plan_safe(model, SearchLimits(max_states=args.budget, time_limit=args.time_limit))
         rate = r.stats.states_expanded / max(r.stats.seconds, 1e-9)
         loads.append(load_s)

@@ -324,15 +324,17 @@ def test_plan_tjunction_without_gif(tmp_path):
     print(f"tjunction plan took {elapsed:.1f} s")
 
 
-def test_ctrl_c_gives_clean_inconclusive_with_statistics(tmp_path):
+@pytest.mark.parametrize("engine", ["synthesis", "dfs"])
+def test_ctrl_c_gives_clean_inconclusive_with_statistics(tmp_path, engine):
     """SIGINT during a long search: exit 3, a report with statistics, no traceback."""
     import signal
     import time
 
     proc = subprocess.Popen(
-        [sys.executable, "-m", "commonupproad.cli", "plan", "--demo-name", "tjunction", "--accelerations=-3,0,2",
-         "--yaw-rates=-1,0,1", "--period-steps", "4", "--horizon", "15", "--no-gif", "--quiet",
-         "--state-budget", "100000000", "--time-limit", "600", "--out", str(tmp_path / "out")],
+        [sys.executable, "-m", "commonupproad.cli", "plan", "--demo-name", "tjunction", "--engine", engine,
+         "--preset", "thin", "--accelerations=-3,0,2", "--yaw-rates=-1,0,1", "--period-steps", "4",
+         "--horizon", "15", "--no-gif", "--quiet", "--state-budget", "100000000", "--time-limit", "600",
+         "--out", str(tmp_path / "out")],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     time.sleep(8)
@@ -343,4 +345,4 @@ def test_ctrl_c_gives_clean_inconclusive_with_statistics(tmp_path):
     assert "inconclusive" in out + err
     if out:  # interrupted during the search: the report carries statistics
         assert "stopped by interrupt" in out
-        assert "states expanded" in out
+        assert ("states expanded" if engine == "dfs" else "transitions") in out

@@ -15,7 +15,7 @@ from .engine.search import INCONCLUSIVE, NO_SAFE_PLAN, SearchLimits, SearchResul
 from .engine.synthesis_planner import synthesize
 from .errors import InputError
 from .game.config import GameConfig
-from .game.model import GameModel
+from .game.model import DFSModel
 from .game.options import GameOptions, preset
 from .game.timed_game import TimedGame
 from .scenario.loader import read_scenario, task_from_commonroad
@@ -154,7 +154,7 @@ def run_plan(
 
             traj = run_to_trajectory(game, syn.run)
     else:
-        model = GameModel(task, config)
+        model = DFSModel(task, config)
         result: SearchResult = plan_safe(model, limits if isinstance(limits, SearchLimits) else None)
         seconds["search"] = time.perf_counter() - t_loaded
         verdict, stats, notes = result.verdict, result.stats.to_dict(), list(result.notes)

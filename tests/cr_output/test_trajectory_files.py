@@ -10,7 +10,7 @@ from commonupproad.commonroad.files import make_solution, write_scenario_with_pl
 from commonupproad.commonroad.trajectory import plan_to_trajectory
 from commonupproad.dynamics.unicycle import unicycle_flow
 from commonupproad.engine import SearchLimits, plan_safe
-from commonupproad.game import GameConfig, GameModel
+from commonupproad.game import GameConfig, DFSModel
 from commonupproad.scenario import load_task, read_scenario
 from commonupproad.scenario.demos import DEMOS
 
@@ -19,7 +19,7 @@ from commonupproad.scenario.demos import DEMOS
 def planned(request, demo_dir):
     name = request.param
     task = load_task(demo_dir[name])
-    model = GameModel(task, GameConfig(**DEMOS[name].dfs))
+    model = DFSModel(task, GameConfig(**DEMOS[name].dfs))
     result = plan_safe(model, SearchLimits(max_states=200_000))
     assert result.plan is not None
     return name, task, model, result.plan, plan_to_trajectory(model, result.plan)

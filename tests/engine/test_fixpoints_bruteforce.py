@@ -121,3 +121,21 @@ def test_planted_no_safe_strategy():
     graph = explore(game)
     assert solve(graph, "A[] safe").verdict == NOT_SATISFIED
     assert solve(graph, "E[] safe").verdict == SATISFIED  # the opponent could let it through
+
+
+def test_unique_rows_matches_numpy():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+    from hypothesis.extra.numpy import arrays
+
+    from commonupproad.engine.explore import unique_rows
+
+    @settings(max_examples=60, deadline=None)
+    @given(arrays(np.int64, st.tuples(st.integers(0, 200), st.integers(1, 5)),
+                  elements=st.integers(-3, 3) | st.integers(-2**40, 2**40)))
+    def check(rows):
+        uniq, inverse = unique_rows(rows)
+        assert np.array_equal(uniq[inverse], rows)
+        assert len({r.tobytes() for r in uniq}) == len(uniq) == len({r.tobytes() for r in rows})
+
+    check()

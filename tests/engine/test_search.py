@@ -8,7 +8,7 @@ from commonupproad.commonroad.trajectory import plan_to_trajectory
 from commonupproad.engine.search import (
     GOAL_REACHED, INCONCLUSIVE, NO_SAFE_PLAN, SAFE_GOAL_UNKNOWN, SAFE_NO_GOAL, SearchLimits, plan_safe,
 )
-from commonupproad.game import GameConfig, GameModel
+from commonupproad.game import GameConfig, DFSModel
 from commonupproad.scenario import VehicleState, load_task
 from commonupproad.scenario.demos import DEMOS
 from commonupproad.scenario.shapes import Rectangle
@@ -31,7 +31,7 @@ def independent_check(task, traj):
 @pytest.mark.parametrize("name", sorted(DEMOS))
 def test_demo_plans_are_safe_and_reach_the_goal(demo_dir, name):
     task = load_task(demo_dir[name])
-    model = GameModel(task, GameConfig(**DEMOS[name].dfs))
+    model = DFSModel(task, GameConfig(**DEMOS[name].dfs))
     result = plan_safe(model, SearchLimits(max_states=200_000, time_limit=120))
     assert result.verdict == GOAL_REACHED
     plan = result.plan
@@ -48,14 +48,14 @@ def test_demo_plans_are_safe_and_reach_the_goal(demo_dir, name):
 
 def test_unavoidable_collision_is_no_safe_plan(tmp_path):
     task = load_task(write_blocked_road(tmp_path, speed=20.0))
-    result = plan_safe(GameModel(task, GameConfig(horizon=6)))
+    result = plan_safe(DFSModel(task, GameConfig(horizon=6)))
     assert result.verdict == NO_SAFE_PLAN and result.plan is None
     assert result.stats.stopped_by is None
 
 
 def test_safe_but_goal_blocked_is_exhaustive(tmp_path):
     task = load_task(write_blocked_road(tmp_path, speed=4.0))
-    model = GameModel(task, GameConfig(horizon=5))
+    model = DFSModel(task, GameConfig(horizon=5))
     result = plan_safe(model)
     assert result.verdict == SAFE_NO_GOAL
     assert result.plan is not None and result.plan.goal_step is None
@@ -64,14 +64,14 @@ def test_safe_but_goal_blocked_is_exhaustive(tmp_path):
 
 def test_initial_state_in_collision(tmp_path):
     task = load_task(write_blocked_road(tmp_path, speed=5.0, block_x=6.0))
-    result = plan_safe(GameModel(task, GameConfig(horizon=3)))
+    result = plan_safe(DFSModel(task, GameConfig(horizon=3)))
     assert result.verdict == NO_SAFE_PLAN
     assert "initial state" in result.notes[0]
 
 
 def test_state_budget_stops_honestly(demo_dir):
     task = load_task(demo_dir["tjunction"])
-    model = GameModel(task, GameConfig(**DEMOS["tjunction"].dfs))
+    model = DFSModel(task, GameConfig(**DEMOS["tjunction"].dfs))
     result = plan_safe(model, SearchLimits(max_states=20))
     assert result.stats.stopped_by == "state budget"
     assert result.verdict in (INCONCLUSIVE, SAFE_GOAL_UNKNOWN)
@@ -81,7 +81,7 @@ def test_state_budget_stops_honestly(demo_dir):
 
 def test_interrupt_gives_inconclusive(demo_dir, monkeypatch):
     task = load_task(demo_dir["tjunction"])
-    model = GameModel(task, GameConfig(**DEMOS["tjunction"].dfs))
+    model = DFSModel(task, GameConfig(**DEMOS["tjunction"].dfs))
     calls = {"n": 0}
     original = model.expand
 
@@ -100,7 +100,7 @@ def test_interrupt_gives_inconclusive(demo_dir, monkeypatch):
 
 def test_guards_keep_speed_non_negative_and_steerable(tmp_path):
     task = load_task(write_blocked_road(tmp_path, speed=0.5))
-    model = GameModel(task, GameConfig(horizon=2))
+    model = DFSModel(task, GameConfig(horizon=2))
     exp = model.expand(model.initial_state(), 0)
     real = model.real(exp.states)
     assert np.all(real[exp.allowed, 3] >= 0)

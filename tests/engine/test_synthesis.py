@@ -33,6 +33,24 @@ def test_real_game_matches_brute_force(demo_dir, opponents):
                 assert list(np.flatnonzero(res.strategy.allowed[t][i])) == brute_winning_actions(game, q, t, mode)
 
 
+@pytest.mark.parametrize("opponents", ["replay", "nondeterministic"])
+def test_one_step_periods_deduplicate_before_predicates(demo_dir, opponents):
+    """The paper preset (period = dt) takes the deduplicate-first path; it must equal brute force."""
+    task = load_task(demo_dir["overtake"])
+    game = TimedGame.from_task(task, "paper", horizon=3, opponents=opponents, max_opponents=1)
+    assert game.k == 1
+    graph = explore(game)
+    ref = brute_reachable(game)
+    for t, layer in enumerate(graph.layers):
+        assert {row.tobytes() for row in layer} == set(ref[t])
+    for objective, mode in OBJECTIVES.items():
+        res = solve(graph, objective)
+        for t in range(game.horizon):
+            for i, q in enumerate(graph.layers[t]):
+                assert res.win[t][i] == brute_win(game, q, t, mode)
+                assert list(np.flatnonzero(res.strategy.allowed[t][i])) == brute_winning_actions(game, q, t, mode)
+
+
 @pytest.mark.parametrize("name", sorted(DEMOS))
 def test_demo_synthesis_plan_is_safe(demo_dir, name):
     task = load_task(demo_dir[name])

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..dynamics.unicycle import unicycle_samples
 from ..engine.search import Plan
-from ..game.model import GameModel
+from ..game.model import DFSModel
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,7 +36,7 @@ class EgoTrajectory:
         }
 
 
-def plan_to_trajectory(model: GameModel, plan: Plan) -> EgoTrajectory:
+def plan_to_trajectory(model: DFSModel, plan: Plan) -> EgoTrajectory:
     """Sample the plan at every dt: exact flow inside a period, rounded state at its end."""
     k = model.config.period_steps
     dt = model.task.dt

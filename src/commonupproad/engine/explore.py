@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
+from numba import njit
 
 from ..game.timed_game import TimedGame
 
@@ -105,19 +106,78 @@ class _Stop(Exception):
         self.reason = reason
 
 
+@njit(cache=True)
+def dedupe_keys(keys):
+    """(first index of each distinct key in order of first occurrence, inverse) by open-addressing hashing."""
+    n = keys.shape[0]
+    size = 1
+    while size < 2 * n + 1:
+        size *= 2
+    mask = size - 1
+    slots = np.full(size, -1, dtype=np.int64)
+    inverse = np.empty(n, dtype=np.int64)
+    first = np.empty(n, dtype=np.int64)
+    count = 0
+    for i in range(n):
+        k = keys[i]
+        h = (k * np.int64(-7046029254386353131)) & mask  # Fibonacci hashing (wraps on overflow)
+        while True:
+            j = slots[h]
+            if j < 0:
+                slots[h] = count
+                first[count] = i
+                inverse[i] = count
+                count += 1
+                break
+            if keys[first[j]] == k:
+                inverse[i] = j
+                break
+            h = (h + 1) & mask
+    return first[:count], inverse
+
+
+@njit(cache=True)
+def _column_ranges(rows):
+    n, d = rows.shape
+    lo = rows[0].copy()
+    hi = rows[0].copy()
+    for i in range(1, n):
+        for j in range(d):
+            v = rows[i, j]
+            if v < lo[j]:
+                lo[j] = v
+            elif v > hi[j]:
+                hi[j] = v
+    return lo, hi
+
+
+@njit(cache=True)
+def _pack(rows, lo, span):
+    """Mixed-radix key of each row (the caller checks that the ranges fit in 62 bits)."""
+    n, d = rows.shape
+    key = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        k = np.int64(0)
+        for j in range(d):
+            k = k * span[j] + (rows[i, j] - lo[j])
+        key[i] = k
+    return key
+
+
 def unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(unique rows, inverse) of an int64 (K, D) array, packing rows into one key when they fit."""
+    """(unique rows in order of first occurrence, inverse) of an int64 (K, D) array.
+
+    Rows are packed into one int64 key when their ranges fit, then deduplicated by hashing.
+    """
     if len(rows) == 0:
         return rows, np.zeros(0, dtype=np.int64)
-    lo = rows.min(axis=0)
-    span = rows.max(axis=0) - lo + 1
+    rows = np.ascontiguousarray(rows, dtype=np.int64)
+    lo, hi = _column_ranges(rows)
+    span = hi - lo + 1
     bits = np.ceil(np.log2(span.astype(float) + 1)).sum()
     if bits <= 62:
-        key = np.zeros(len(rows), dtype=np.int64)
-        for d in range(rows.shape[1]):
-            key = key * int(span[d]) + (rows[:, d] - lo[d])
-        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-        return rows[first], inverse.ravel()
+        first, inverse = dedupe_keys(_pack(rows, lo, span))
+        return rows[first], inverse
     view = np.ascontiguousarray(rows).view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1])))
     _, first, inverse = np.unique(view.ravel(), return_index=True, return_inverse=True)
     return rows[first], inverse.ravel()
@@ -166,6 +226,8 @@ def explore(game: TimedGame, limits: Limits | None = None) -> GameGraph:
 
 
 def _expand_layer(game, t, layers, succ, goals, goals_safe, stats, limits, start) -> None:
+    if getattr(game, "k", None) == 1 and hasattr(game, "successor_states"):
+        return _expand_layer_end_only(game, t, layers, succ, goals, goals_safe, stats, limits, start)
     states = layers[t]
     n = len(states)
     a, m = game.n_actions, game.n_moves
@@ -209,3 +271,41 @@ def _check_limits(stats: EngineStats, limits: Limits, start: float) -> None:
         raise _Stop("time limit")
     if peak_memory_mb() > limits.max_memory_gb * 1024:
         raise _Stop("memory budget")
+
+
+def _expand_layer_end_only(game, t, layers, succ, goals, goals_safe, stats, limits, start) -> None:
+    """Periods of one time step: predicates depend on the successor only, so deduplicate first."""
+    states = layers[t]
+    n = len(states)
+    a, m = game.n_actions, game.n_moves
+    nxt_all, allowed = game.successor_states(states, t)  # (N, A, M, D), (N, A)
+    mask = np.broadcast_to(allowed[:, :, None], (n, a, m))
+    idx = np.flatnonzero(mask.ravel())
+    rows = nxt_all.reshape(-1, game.dim)[idx]
+    uniq, inverse = unique_rows(rows)
+    _check_limits(stats, limits, start)
+    off = np.zeros(len(uniq), dtype=bool)
+    col = np.zeros(len(uniq), dtype=bool)
+    goal_u = np.zeros(len(uniq), dtype=bool)
+    for lo in range(0, len(uniq), limits.chunk * 4):
+        hi = min(len(uniq), lo + limits.chunk * 4)
+        off[lo:hi], col[lo:hi], goal_u[lo:hi] = game.check_states(uniq[lo:hi], t + 1)
+        _check_limits(stats, limits, start)
+    unsafe_u = off | col
+    keep = ~unsafe_u
+    new_index = np.cumsum(keep) - 1
+    codes = np.full(n * a * m, DISALLOWED, dtype=np.int32)
+    codes[idx] = np.where(unsafe_u[inverse], UNSAFE, new_index[inverse]).astype(np.int32)
+    goal = np.zeros(n * a * m, dtype=bool)
+    goal[idx] = goal_u[inverse]
+    goal_safe = np.zeros(n * a * m, dtype=bool)
+    goal_safe[idx] = (goal_u & keep)[inverse]
+    succ.append(codes.reshape(n, a, m))
+    goals.append(goal.reshape(n, a, m))
+    goals_safe.append(goal_safe.reshape(n, a, m))
+    nxt = uniq[keep]
+    layers.append(nxt)
+    stats.transitions += len(idx)
+    stats.states += len(nxt)
+    stats.states_per_layer.append(len(nxt))
+    _check_limits(stats, limits, start)

@@ -15,7 +15,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..game.model import GameModel
+from ..game.model import DFSModel
 
 GOAL_REACHED = "goal_reached"  # safe for the horizon and reaches the goal
 SAFE_NO_GOAL = "safe_goal_unreachable"  # safe plan; exhaustively no goal-reaching safe plan
@@ -77,7 +77,7 @@ class _Stop(Exception):
 class DepthFirstPlanner:
     """Goal-directed, memoised, exhaustive DFS over the game graph."""
 
-    def __init__(self, model: GameModel, limits: SearchLimits | None = None):
+    def __init__(self, model: DFSModel, limits: SearchLimits | None = None):
         self.model = model
         self.limits = limits or SearchLimits()
         self._failed: set[tuple[int, bytes, bool]] = set()
@@ -206,6 +206,6 @@ class DepthFirstPlanner:
         return Plan(tuple(actions), np.array(states, dtype=np.int64), goal_step)
 
 
-def plan_safe(model: GameModel, limits: SearchLimits | None = None) -> SearchResult:
+def plan_safe(model: DFSModel, limits: SearchLimits | None = None) -> SearchResult:
     """Search for a safe, goal-reaching plan in ``model``."""
     return DepthFirstPlanner(model, limits).solve()

@@ -182,8 +182,14 @@ class PaperDynamics(Dynamics):
     def step(self, q):
         ints = paper_step_kernel(np.ascontiguousarray(q, dtype=np.int64), self.yaw_steps, self.k)
         sub = ints.astype(float) * 0.01
-        allowed = self.heading_ok(sub)
+        w = self.options.heading_window
+        if w is None:
+            allowed = np.ones(ints.shape[:2], dtype=bool)
+        else:  # the paper's rule on its integers: minOrientation <= theta <= maxOrientation
+            allowed = np.abs(ints[:, :, -1, 2] - self.heading0_int) <= int(round(w * 100))
         return sub, ints[:, :, -1, :].copy(), allowed
+
+    heading0_int = 0
 
 
 def _fint_py(x: float) -> int:

@@ -1,4 +1,4 @@
-"""The sampled-time game of one PlanningTask: states, actions, guards, predicates.
+"""The depth-first engine's view of the game: one state at a time, unicycle dynamics, shapely predicates.
 
 One step from state ``s`` at game time ``t``:
   1. the controller picks an action (acceleration, yaw rate) allowed by the guards;
@@ -38,7 +38,7 @@ class Expansion:
         return self.allowed & ~self.offroad & ~self.collide
 
 
-class GameModel:
+class DFSModel:
     """Orchestrates dynamics, geometry and goal for search engines."""
 
     def __init__(self, task: PlanningTask, config: GameConfig | None = None):

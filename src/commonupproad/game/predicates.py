@@ -14,12 +14,13 @@ come with the state and are tested pairwise.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Iterable, Optional
 
 import numpy as np
 from numba import njit
 
-from ..geometry.circles import paper_check_collision
+from ..geometry.circles import paper_check_collision, paper_circle_centres
 from ..geometry.corners import vehicle_corners
 from ..geometry.sat import convex_overlap
 from ..scenario.shapes import Rectangle
@@ -149,15 +150,28 @@ def _rect_params(c):
 
 @njit(cache=True)
 def _paper_collide(x, y, th, length, width, rects, threshold):
-    """Ego poses against obstacle rectangles (R, 5) int64 [cx_cm, cy_cm, theta_crad, length_cm, width_cm]."""
+    """Ego poses against obstacle rectangles (R, 5) int64 [cx_cm, cy_cm, theta_crad, length_cm, width_cm].
+
+    Same arithmetic as the paper's check_collision, with each obstacle's circle centres computed once.
+    """
     n = x.shape[0]
     out = np.zeros(n, dtype=np.bool_)
     lc, wc = _cm(length), _cm(width)
+    nr = rects.shape[0]
+    obs = np.empty((nr, 2, 2), dtype=np.int64)
+    for r in range(nr):
+        obs[r] = paper_circle_centres(rects[r, 0], rects[r, 1], rects[r, 2], rects[r, 3], rects[r, 4])
+    thr = threshold * 100.0
     for i in range(n):
-        xi, yi, oi = _cm(x[i]), _cm(y[i]), _cm(th[i])
-        for r in range(rects.shape[0]):
-            if paper_check_collision(xi, yi, oi, lc, wc, rects[r, 0], rects[r, 1], rects[r, 2], rects[r, 3],
-                                     rects[r, 4], threshold * 100.0):
+        ego = paper_circle_centres(_cm(x[i]), _cm(y[i]), _cm(th[i]), lc, wc)
+        for r in range(nr):
+            best = np.inf
+            for a in range(2):
+                for b in range(2):
+                    dx = float(ego[a, 0] - obs[r, b, 0])
+                    dy = float(ego[a, 1] - obs[r, b, 1])
+                    best = min(best, math.sqrt(dx * dx + dy * dy))
+            if thr > best:
                 out[i] = True
                 break
     return out

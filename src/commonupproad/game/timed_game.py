@@ -55,6 +55,8 @@ class TimedGame:
         self.initial_vehicle_state = initial or task.ego.initial_state
         q0 = self.dynamics.to_fixed(self.dynamics.initial_real(self.initial_vehicle_state)[None, :])
         self.dynamics.heading0 = float(self.dynamics.pose(self.dynamics.to_real(q0))[2][0])
+        if self.dynamics.kind == "paper":
+            self.dynamics.heading0_int = int(q0[0, 2])
         self.t0 = self.initial_vehicle_state.time_step
         self.k = self.options.period_steps
         self.period = task.dt * self.k
@@ -167,6 +169,19 @@ class TimedGame:
             nxt[..., d_ego:] = onxt[:, None, :, :]
         return Transitions(nxt, allowed, offroad, collide, goal, goal_safe,
                            np.broadcast_to(sub[:, :, None], (n, a, m) + sub.shape[2:]) if keep_sub else None)
+
+    def successor_states(self, q: np.ndarray, t: int) -> tuple[np.ndarray, np.ndarray]:
+        """Fixed-point successors (N, A, M, D) and guards (N, A) without predicates (periods of one step)."""
+        q = np.ascontiguousarray(np.atleast_2d(q), dtype=np.int64)
+        n, d_ego = len(q), self.dynamics.dim
+        a, m = self.n_actions, self.n_moves
+        _, nxt_ego, allowed = self.dynamics.step(q[:, :d_ego])
+        nxt = np.empty((n, a, m, self.dim), dtype=np.int64)
+        nxt[..., :d_ego] = nxt_ego[:, :, None, :]
+        if self.opponents.count:
+            _, onxt = self.opponents.advance(q[:, d_ego:], self.task.dt, self.k)
+            nxt[..., d_ego:] = onxt[:, None, :, :]
+        return nxt, allowed
 
     def _goal_open(self, time_step: int) -> bool:
         return any(g.time_step.start <= time_step <= g.time_step.end for g in self.task.goal.states)

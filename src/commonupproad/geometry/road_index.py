@@ -286,31 +286,61 @@ def rects_on_road(corners, bounds, x0, y0, cell, nx, ny, state, ptr, ids, segs, 
         cy = 0.25 * (corners[i, 0, 1] + corners[i, 1, 1] + corners[i, 2, 1] + corners[i, 3, 1])
         icx = min(max(int(math.floor((cx - x0) / cell)), 0), nx - 1)
         icy = min(max(int(math.floor((cy - y0) / cell)), 0), ny - 1)
-        # first INSIDE/OUTSIDE cell at or right of the centre's cell (the last column always is one)
-        j = icx
-        while state[icy * nx + j] == BOUNDARY:
-            j += 1
-        if j == icx:
-            out[i] = state[icy * nx + j] == INSIDE
+        if state[icy * nx + icx] != BOUNDARY:
+            out[i] = state[icy * nx + icx] == INSIDE
             continue
-        px = x0 + (j + 0.5) * cell  # a point of cell j on the ray: its class is known
+        # the shortest of the four axis rays to a cell whose class is known (the grid's outer ring always is)
+        best_dir = 0
+        best_len = nx + ny + 1
+        for d in range(4):
+            dx = 1 if d == 0 else (-1 if d == 1 else 0)
+            dy = 1 if d == 2 else (-1 if d == 3 else 0)
+            jx, jy, steps = icx, icy, 0
+            while state[jy * nx + jx] == BOUNDARY and steps < best_len:
+                jx += dx
+                jy += dy
+                steps += 1
+            if steps < best_len:
+                best_len = steps
+                best_dir = d
+        dx = 1 if best_dir == 0 else (-1 if best_dir == 1 else 0)
+        dy = 1 if best_dir == 2 else (-1 if best_dir == 3 else 0)
+        jx, jy = icx + dx * best_len, icy + dy * best_len
+        end_state = state[jy * nx + jx]
         crossings = 0
-        for ix in range(icx, j):
-            c = icy * nx + ix
-            for p in range(ptr[c], ptr[c + 1]):
-                e = ids[p]
-                if stamp_ray[e] == i:
-                    continue
-                stamp_ray[e] = i
-                ya = segs[e, 1]
-                yb = segs[e, 3]
-                if (ya > cy) != (yb > cy):  # half-open rule: each vertex counted once
+        if dy == 0:  # horizontal ray from the centre to a point of the end cell
+            px = x0 + (jx + 0.5) * cell
+            for k in range(best_len):
+                c = icy * nx + icx + dx * k
+                for p in range(ptr[c], ptr[c + 1]):
+                    e = ids[p]
+                    if stamp_ray[e] == i:
+                        continue
+                    stamp_ray[e] = i
+                    ya = segs[e, 1]
+                    yb = segs[e, 3]
+                    if (ya > cy) != (yb > cy):  # half-open rule: each vertex counted once
+                        xa = segs[e, 0]
+                        xi = xa + (cy - ya) * (segs[e, 2] - xa) / (yb - ya)
+                        if min(cx, px) < xi < max(cx, px):
+                            crossings += 1
+        else:  # vertical ray
+            py = y0 + (jy + 0.5) * cell
+            for k in range(best_len):
+                c = (icy + dy * k) * nx + icx
+                for p in range(ptr[c], ptr[c + 1]):
+                    e = ids[p]
+                    if stamp_ray[e] == i:
+                        continue
+                    stamp_ray[e] = i
                     xa = segs[e, 0]
-                    xi = xa + (cy - ya) * (segs[e, 2] - xa) / (yb - ya)
-                    if cx < xi < px:
-                        crossings += 1
-        inside = (state[icy * nx + j] == INSIDE) != (crossings % 2 == 1)
-        out[i] = inside
+                    xb = segs[e, 2]
+                    if (xa > cx) != (xb > cx):
+                        ya = segs[e, 1]
+                        yi = ya + (cx - xa) * (segs[e, 3] - ya) / (xb - xa)
+                        if min(cy, py) < yi < max(cy, py):
+                            crossings += 1
+        out[i] = (end_state == INSIDE) != (crossings % 2 == 1)
     return out
 
 

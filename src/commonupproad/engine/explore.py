@@ -287,8 +287,9 @@ def _expand_layer_end_only(game, t, layers, succ, goals, goals_safe, stats, limi
     off = np.zeros(len(uniq), dtype=bool)
     col = np.zeros(len(uniq), dtype=bool)
     goal_u = np.zeros(len(uniq), dtype=bool)
-    for lo in range(0, len(uniq), limits.chunk * 4):
-        hi = min(len(uniq), lo + limits.chunk * 4)
+    step = limits.chunk * 4
+    for lo in range(0, len(uniq), step):
+        hi = min(len(uniq), lo + step)
         off[lo:hi], col[lo:hi], goal_u[lo:hi] = game.check_states(uniq[lo:hi], t + 1)
         _check_limits(stats, limits, start)
     unsafe_u = off | col

@@ -74,7 +74,7 @@ def main() -> None:
     ramp = load_task(shared / "scenarios/paper/ZAM_Ramp-1_1-T-1.xml")
     print(f"compile_s {compile_time(ramp):.2f}  (numba compilation or cache load, not counted below)")
 
-    print("\n== successor evaluations per second (one core) ==")
+    print("\n== successor evaluations per second (one core), a batch of 20k states, no deduplication ==")
     for preset in ("paper", "default"):
         rate, n = throughput(ramp, preset)
         print(f"{preset:8s} {rate / 1e6:6.2f} M/s  ({n} (state, action, move) triples, predicates at every dt)")
@@ -89,13 +89,15 @@ def main() -> None:
     horizons = (10, 15, 20, 30) if args.quick else (10, 15, 20, 25, 30, 50, 100)
     for preset in ("paper", "default"):
         print(f"\n== ZAM_Ramp-1_1-T-1, {preset} preset, control: A[] safe ==")
-        print(f"{'H':>4s} {'verdict':14s} {'states':>11s} {'UPPAAL':>9s} {'time s':>8s} {'peak MB':>8s}")
+        print(f"{'H':>4s} {'verdict':14s} {'states':>11s} {'UPPAAL':>9s} {'time s':>8s} {'peak MB':>8s}"
+              f" {'succ/s':>9s}")
         for h in horizons:
             res, graph, secs = run_query(ramp, preset, h, ramp_start(ramp),
                                          Limits(max_states=60_000_000, time_limit=120, max_memory_gb=8))
             up = UPPAAL_RAMP.get(h)
+            rate = graph.stats.transitions / max(graph.stats.seconds.get("explore", secs), 1e-9)
             print(f"{h:4d} {res.verdict:14s} {graph.stats.states:11d} {up if up else '':>9} {secs:8.2f}"
-                  f" {peak_memory_mb():8.0f}  {graph.stats.stopped_by or ''}")
+                  f" {peak_memory_mb():8.0f} {rate / 1e6:7.2f} M  {graph.stats.stopped_by or ''}")
             if graph.stats.stopped_by:
                 break
 

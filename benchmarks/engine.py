@@ -88,12 +88,14 @@ def main() -> None:
 
     horizons = (10, 15, 20, 30) if args.quick else (10, 15, 20, 25, 30, 50, 100)
     for preset in ("paper", "default"):
+        if preset == "default":  # 9 KS actions: show how far exhaustive synthesis reaches
+            horizons = tuple(range(1, 11))
         print(f"\n== ZAM_Ramp-1_1-T-1, {preset} preset, control: A[] safe ==")
         print(f"{'H':>4s} {'verdict':14s} {'states':>11s} {'UPPAAL':>9s} {'time s':>8s} {'peak MB':>8s}"
               f" {'succ/s':>9s}")
         for h in horizons:
             res, graph, secs = run_query(ramp, preset, h, ramp_start(ramp),
-                                         Limits(max_states=60_000_000, time_limit=120, max_memory_gb=8))
+                                         Limits(max_states=60_000_000, time_limit=60, max_memory_gb=8))
             up = UPPAAL_RAMP.get(h)
             rate = graph.stats.transitions / max(graph.stats.seconds.get("explore", secs), 1e-9)
             print(f"{h:4d} {res.verdict:14s} {graph.stats.states:11d} {up if up else '':>9} {secs:8.2f}"

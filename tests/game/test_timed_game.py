@@ -141,3 +141,17 @@ def test_bad_options():
         preset("default", collision="bogus")
     with pytest.raises(InputError):
         preset("default", inputs=())
+
+
+def test_paper_end_kernel_matches_step_kernel():
+    from commonupproad.game.dynamics import paper_end_kernel
+
+    rng = np.random.default_rng(5)
+    q = np.column_stack([rng.integers(-10**4, 10**4, 100), rng.integers(-10**4, 10**4, 100),
+                         rng.integers(-50, 50, 100), rng.integers(0, 300, 100)]).astype(np.int64)
+    yaw = np.array([10, -10, 0], dtype=np.int64)
+    for k in (1, 3):
+        full = paper_step_kernel(q, yaw, k)
+        end, ok = paper_end_kernel(q, yaw, k, 0, 20, True)
+        assert np.array_equal(end, full[:, :, -1, :])
+        assert np.array_equal(ok, np.abs(full[:, :, -1, 2]) <= 20)

@@ -273,6 +273,27 @@ def _check_limits(stats: EngineStats, limits: Limits, start: float) -> None:
         raise _Stop("memory budget")
 
 
+@njit(cache=True)
+def _scatter(total, idx, inverse, unsafe_u, goal_u):
+    """Successor codes and goal flags of every (state, action, move) from those of the distinct successors."""
+    new_index = np.empty(unsafe_u.shape[0], dtype=np.int64)
+    c = 0
+    for u in range(unsafe_u.shape[0]):
+        new_index[u] = c
+        if not unsafe_u[u]:
+            c += 1
+    codes = np.full(total, -2, dtype=np.int32)
+    goal = np.zeros(total, dtype=np.bool_)
+    goal_safe = np.zeros(total, dtype=np.bool_)
+    for p in range(idx.shape[0]):
+        u = inverse[p]
+        j = idx[p]
+        codes[j] = -1 if unsafe_u[u] else new_index[u]
+        goal[j] = goal_u[u]
+        goal_safe[j] = goal_u[u] and not unsafe_u[u]
+    return codes, goal, goal_safe
+
+
 def _expand_layer_end_only(game, t, layers, succ, goals, goals_safe, stats, limits, start) -> None:
     """Periods of one time step: predicates depend on the successor only, so deduplicate first."""
     states = layers[t]
@@ -294,13 +315,7 @@ def _expand_layer_end_only(game, t, layers, succ, goals, goals_safe, stats, limi
         _check_limits(stats, limits, start)
     unsafe_u = off | col
     keep = ~unsafe_u
-    new_index = np.cumsum(keep) - 1
-    codes = np.full(n * a * m, DISALLOWED, dtype=np.int32)
-    codes[idx] = np.where(unsafe_u[inverse], UNSAFE, new_index[inverse]).astype(np.int32)
-    goal = np.zeros(n * a * m, dtype=bool)
-    goal[idx] = goal_u[inverse]
-    goal_safe = np.zeros(n * a * m, dtype=bool)
-    goal_safe[idx] = (goal_u & keep)[inverse]
+    codes, goal, goal_safe = _scatter(n * a * m, idx, inverse, unsafe_u, goal_u)
     succ.append(codes.reshape(n, a, m))
     goals.append(goal.reshape(n, a, m))
     goals_safe.append(goal_safe.reshape(n, a, m))

@@ -152,6 +152,44 @@ def paper_step_kernel(q, yaw_steps, k):
     return out
 
 
+@njit(cache=True)
+def paper_end_kernel(q, yaw_steps, k, heading0, window, use_window):
+    """Only the period's end of ``paper_step_kernel`` and the heading-window guard: (N, A, 4), (N, A)."""
+    n = q.shape[0]
+    na = yaw_steps.shape[0]
+    out = np.empty((n, na, 4), dtype=np.int64)
+    ok = np.ones((n, na), dtype=np.bool_)
+    # memo of the integer increments per (heading, speed): few distinct values in practice
+    size = 4096
+    memo_th = np.full(size, np.iinfo(np.int64).min, dtype=np.int64)
+    memo_v = np.zeros(size, dtype=np.int64)
+    memo_dx = np.zeros(size, dtype=np.int64)
+    memo_dy = np.zeros(size, dtype=np.int64)
+    for i in range(n):
+        for a in range(na):
+            x, y, th, v = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+            for j in range(k):
+                th = th + yaw_steps[a]
+                h = ((th * 31 + v) % size + size) % size
+                if memo_th[h] == th and memo_v[h] == v:
+                    dx, dy = memo_dx[h], memo_dy[h]
+                else:
+                    rv = v / 100.0
+                    ro = th / 100.0
+                    dx = _fint(rv * math.cos(ro) * 100.0)
+                    dy = _fint(rv * math.sin(ro) * 100.0)
+                    memo_th[h], memo_v[h], memo_dx[h], memo_dy[h] = th, v, dx, dy
+                x = x + dx
+                y = y + dy
+            out[i, a, 0] = x
+            out[i, a, 1] = y
+            out[i, a, 2] = th
+            out[i, a, 3] = v
+            if use_window and abs(th - heading0) > window:
+                ok[i, a] = False
+    return out, ok
+
+
 class PaperDynamics(Dynamics):
     """The paper's UPPAAL update on integers (SCALE = 100, velocity in cm per time step)."""
 
@@ -190,6 +228,12 @@ class PaperDynamics(Dynamics):
         return sub, ints[:, :, -1, :].copy(), allowed
 
     heading0_int = 0
+
+    def step_end(self, q):
+        """Fixed-point successors at the period's end and the guards, without sub-samples."""
+        w = self.options.heading_window
+        return paper_end_kernel(np.ascontiguousarray(q, dtype=np.int64), self.yaw_steps, self.k,
+                                self.heading0_int, int(round(w * 100)) if w is not None else 0, w is not None)
 
 
 def _fint_py(x: float) -> int:

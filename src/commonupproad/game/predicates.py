@@ -20,7 +20,7 @@ from typing import Iterable, Optional
 import numpy as np
 from numba import njit
 
-from ..geometry.circles import paper_check_collision, paper_circle_centres
+from ..geometry.circles import paper_check_collision, paper_circle_centres, paper_circle_radius
 from ..geometry.corners import vehicle_corners
 from ..geometry.sat import convex_overlap
 from ..scenario.shapes import Rectangle
@@ -162,16 +162,30 @@ def _paper_collide(x, y, th, length, width, rects, threshold):
     for r in range(nr):
         obs[r] = paper_circle_centres(rects[r, 0], rects[r, 1], rects[r, 2], rects[r, 3], rects[r, 4])
     thr = threshold * 100.0
+    # centres lie within reach_cm of the rectangle centre: farther pairs cannot collide
+    reach = 0.5 * (paper_circle_radius(lc, wc) / 2.0) + 2.0
+    reach_obs = np.empty(nr)
+    for r in range(nr):
+        reach_obs[r] = 0.5 * (paper_circle_radius(rects[r, 3], rects[r, 4]) / 2.0) + 2.0
     for i in range(n):
-        ego = paper_circle_centres(_cm(x[i]), _cm(y[i]), _cm(th[i]), lc, wc)
+        xi, yi = _cm(x[i]), _cm(y[i])
+        ego = np.empty((2, 2), dtype=np.int64)
+        done = False
         for r in range(nr):
-            best = np.inf
+            far = thr + reach + reach_obs[r]
+            if abs(xi - rects[r, 0]) > far or abs(yi - rects[r, 1]) > far:
+                continue
+            if not done:
+                ego = paper_circle_centres(xi, yi, _cm(th[i]), lc, wc)
+                done = True
+            hit = False
             for a in range(2):
                 for b in range(2):
                     dx = float(ego[a, 0] - obs[r, b, 0])
                     dy = float(ego[a, 1] - obs[r, b, 1])
-                    best = min(best, math.sqrt(dx * dx + dy * dy))
-            if thr > best:
+                    if thr > math.sqrt(dx * dx + dy * dy):
+                        hit = True
+            if hit:
                 out[i] = True
                 break
     return out

@@ -175,12 +175,16 @@ class TimedGame:
         q = np.ascontiguousarray(np.atleast_2d(q), dtype=np.int64)
         n, d_ego = len(q), self.dynamics.dim
         a, m = self.n_actions, self.n_moves
-        _, nxt_ego, allowed = self.dynamics.step(q[:, :d_ego])
+        if hasattr(self.dynamics, "step_end"):
+            nxt_ego, allowed = self.dynamics.step_end(q[:, :d_ego])
+        else:
+            _, nxt_ego, allowed = self.dynamics.step(q[:, :d_ego])
+        if not self.opponents.count:
+            return nxt_ego.reshape(n, a, 1, d_ego), allowed
         nxt = np.empty((n, a, m, self.dim), dtype=np.int64)
         nxt[..., :d_ego] = nxt_ego[:, :, None, :]
-        if self.opponents.count:
-            _, onxt = self.opponents.advance(q[:, d_ego:], self.task.dt, self.k)
-            nxt[..., d_ego:] = onxt[:, None, :, :]
+        _, onxt = self.opponents.advance(q[:, d_ego:], self.task.dt, self.k)
+        nxt[..., d_ego:] = onxt[:, None, :, :]
         return nxt, allowed
 
     def _goal_open(self, time_step: int) -> bool:

@@ -55,7 +55,7 @@ BOUNDARY = 2
 #: Most cells an automatically sized grid may have.
 MAX_CELLS = 4_000_000
 #: Default cell edge (m) when ``cell_size`` is None.
-DEFAULT_CELL_SIZE = 2.0
+DEFAULT_CELL_SIZE = 1.0  # m; measured fastest for vehicles near lane boundaries (ZAM_Ramp, paper preset)
 
 
 # ----------------------------------------------------------------------------- build kernels

@@ -96,7 +96,7 @@ def main() -> None:
         for h in horizons:
             res, graph, secs = run_query(ramp, preset, h, ramp_start(ramp),
                                          Limits(max_states=60_000_000, time_limit=60, max_memory_gb=8))
-            up = UPPAAL_RAMP.get(h)
+            up = UPPAAL_RAMP.get(h) if preset == "paper" else None
             rate = graph.stats.transitions / max(graph.stats.seconds.get("explore", secs), 1e-9)
             print(f"{h:4d} {res.verdict:14s} {graph.stats.states:11d} {up if up else '':>9} {secs:8.2f}"
                   f" {peak_memory_mb():8.0f} {rate / 1e6:7.2f} M  {graph.stats.stopped_by or ''}")

@@ -23,8 +23,10 @@ from .opponents import Opponents
 from .options import GameOptions, preset
 from .predicates import Predicates
 
-DEFAULT_HORIZON = 10
-MAX_AUTO_HORIZON = 40
+#: without an explicit horizon: cover the goal's first time step, within these bounds (periods);
+#: exhaustive synthesis grows geometrically with the horizon, so the cap is small
+MIN_AUTO_HORIZON = 4
+MAX_AUTO_HORIZON = 6
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,7 +76,7 @@ class TimedGame:
         if self.options.horizon is not None:
             return self.options.horizon
         start = self.task.goal.time_interval.start - self.t0
-        return int(min(MAX_AUTO_HORIZON, max(DEFAULT_HORIZON, math.ceil(max(start, 0) / self.k))))
+        return int(min(MAX_AUTO_HORIZON, max(MIN_AUTO_HORIZON, math.ceil(max(start, 0) / self.k))))
 
     @property
     def n_actions(self) -> int:

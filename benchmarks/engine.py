@@ -12,6 +12,7 @@ import platform
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from commonupproad.engine.explore import Limits, explore, peak_memory_mb
@@ -75,9 +76,13 @@ def main() -> None:
     print(f"compile_s {compile_time(ramp):.2f}  (numba compilation or cache load, not counted below)")
 
     print("\n== successor evaluations per second (one core), a batch of 20k states, no deduplication ==")
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
     for preset in ("paper", "default"):
         rate, n = throughput(ramp, preset)
         print(f"{preset:8s} {rate / 1e6:6.2f} M/s  ({n} (state, action, move) triples, predicates at every dt)")
+    numba.set_num_threads(threads)
+    print(f"(below: {threads} numba threads for the geometry kernels; succ/s = transitions / exploration time)")
 
     print("\n== control: A[] safe, horizon 10, paper preset, the 10 paper scenarios ==")
     for f in sorted((shared / "scenarios/paper").glob("*.xml")):

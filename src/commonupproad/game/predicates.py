@@ -18,7 +18,7 @@ import math
 from typing import Iterable, Optional
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ..geometry.circles import paper_check_collision, paper_circle_centres, paper_circle_radius
 from ..geometry.corners import vehicle_corners
@@ -148,7 +148,7 @@ def _rect_params(c):
     return cx, cy, np.arctan2(ly, lx), np.sqrt(lx * lx + ly * ly), np.sqrt(wx * wx + wy * wy)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _paper_collide(x, y, th, length, width, rects, threshold):
     """Ego poses against obstacle rectangles (R, 5) int64 [cx_cm, cy_cm, theta_crad, length_cm, width_cm].
 
@@ -167,7 +167,7 @@ def _paper_collide(x, y, th, length, width, rects, threshold):
     reach_obs = np.empty(nr)
     for r in range(nr):
         reach_obs[r] = 0.5 * (paper_circle_radius(rects[r, 3], rects[r, 4]) / 2.0) + 2.0
-    for i in range(n):
+    for i in prange(n):
         xi, yi = _cm(x[i]), _cm(y[i])
         ego = np.empty((2, 2), dtype=np.int64)
         done = False

@@ -46,7 +46,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from numba import njit
+import numba
+from numba import njit, prange
 
 OUTSIDE = 0
 INSIDE = 1
@@ -344,6 +345,22 @@ def rects_on_road(corners, bounds, x0, y0, cell, nx, ny, state, ptr, ids, segs, 
     return out
 
 
+#: batches at least this large are split over numba's threads
+PARALLEL_MIN = 20_000
+
+
+@njit(cache=True, parallel=True)
+def rects_on_road_parallel(corners, bounds, x0, y0, cell, nx, ny, state, ptr, ids, segs, tol, chunks):
+    """``rects_on_road`` over ``chunks`` contiguous slices in parallel (each with its own scratch arrays)."""
+    n = corners.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for c in prange(chunks):
+        lo = c * n // chunks
+        hi = (c + 1) * n // chunks
+        out[lo:hi] = rects_on_road(corners[lo:hi], bounds, x0, y0, cell, nx, ny, state, ptr, ids, segs, tol)
+    return out
+
+
 # ----------------------------------------------------------------------------- the index
 def _polygons(area) -> list:
     parts = []
@@ -457,8 +474,11 @@ class RoadIndex:
         c = np.ascontiguousarray(corners, dtype=np.float64)
         if c.ndim == 2:
             c = c[None]
-        return rects_on_road(c, self.bounds, self.x0, self.y0, self.cell, self.nx, self.ny, self.state,
-                             self.cell_ptr, self.cell_segs, self.segments, self.tol)
+        args = (self.bounds, self.x0, self.y0, self.cell, self.nx, self.ny, self.state, self.cell_ptr,
+                self.cell_segs, self.segments, self.tol)
+        if len(c) >= PARALLEL_MIN and numba.get_num_threads() > 1:
+            return rects_on_road_parallel(c, *args, numba.get_num_threads())
+        return rects_on_road(c, *args)
 
     def stats(self) -> dict:
         """Cell counts per class and mean segments per BOUNDARY cell."""

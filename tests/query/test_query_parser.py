@@ -1,0 +1,128 @@
+"""The UPPAAL query parser: the paper's queries verbatim, the query file, syntax errors with a caret."""
+from pathlib import Path
+
+import pytest
+
+from commonupproad.query import QuerySyntaxError, parse_expression, parse_query, parse_query_file
+from commonupproad.query import ast as A
+
+SHARED = Path(__file__).resolve().parents[2].parent / "shared"
+
+PAPER = [
+    "E[] !collide() && !offroad()",
+    "strategy safe = control: A[] !collide() && !offroad()",
+    "strategy reach = maxE(reward)[<=MAXT]: <> goal()",
+    "A[] !collide() && !offroad() under reach",
+    "A<> goal() under reach",
+    "strategy reachS = maxE(reward)[<=MAXT]: <> goal() under safe",
+]
+
+
+def test_paper_queries_parse():
+    q = [parse_query(t) for t in PAPER]
+    assert q[0].kind == "verify" and q[0].formula.quantifier == "E" and q[0].formula.operator == "[]"
+    assert q[0].formula.body == A.Binary("&&", A.Unary("!", A.Call("collide")), A.Unary("!", A.Call("offroad")))
+    assert q[1].name == "safe" and isinstance(q[1].formula, A.Control)
+    assert q[1].formula.formula.quantifier == "A" and q[1].formula.formula.operator == "[]"
+    assert q[2].name == "reach" and q[2].formula == A.Optimize(False, A.Name(("reward",)), A.Name(("MAXT",)),
+                                                               A.Call("goal"))
+    assert q[3].under == "reach" and q[3].kind == "verify"
+    assert q[4].formula.operator == "<>" and q[4].under == "reach"
+    assert q[5].name == "reachS" and q[5].under == "safe" and not q[5].formula.minimize
+
+
+def test_until_and_spacing_variants():
+    q = parse_query("control: A[ !collide() U goal() ]")
+    assert q.formula.formula == A.PathFormula("A", "U", A.Unary("!", A.Call("collide")), A.Call("goal"))
+    assert parse_query("A [ ] x > 1").formula.operator == "[]"
+    assert parse_query("E<> time >= 10 && x == 2").formula.operator == "<>"
+
+
+def test_expressions_precedence():
+    e = parse_expression("a + b * c < 3 || !d && e imply f")
+    assert e == A.Binary("imply", A.Binary("||", A.Binary("<", A.Binary("+", A.Name(("a",)), A.Binary(
+        "*", A.Name(("b",)), A.Name(("c",)))), A.Num(3)), A.Binary("&&", A.Unary("!", A.Name(("d",))),
+        A.Name(("e",)))), A.Name(("f",)))
+    assert parse_expression("dStateEgo.detection.collide") == A.Name(("dStateEgo", "detection", "collide"))
+    assert parse_expression("x[2].y") == A.Member(A.Index(A.Name(("x",)), A.Num(2)), "y")
+    assert parse_expression("c ? 1 : 2.5e1") == A.Conditional(A.Name(("c",)), A.Num(1), A.Num(25.0))
+    assert parse_expression("not a and b or c") == A.Binary("||", A.Binary("&&", A.Unary("!", A.Name(("a",))),
+                                                                          A.Name(("b",))), A.Name(("c",)))
+
+
+def test_stratego_forms():
+    q = parse_query("strategy S = minE(cost) [#<=100] {} -> {d*10.0, -t*10.0} : <> P.Done")
+    assert q.formula.steps and q.formula.discrete == () and len(q.formula.continuous) == 2
+    e = parse_query("E[<=10;100] (max: CartPole.num_deaths) under StayAlive")
+    assert e.kind == "estimate" and e.formula.runs == 100 and e.formula.aggregate == "max" and e.under == "StayAlive"
+    assert parse_query("simulate [<=1000; 1] {E, S, Light.EW}").formula.expressions[0] == A.Name(("E",))
+
+
+def test_optimize_with_observation_simulate_save_load():
+    q = parse_query("strategy s = minE(D) [<=MAXTIME] {ctrl.location}->{x, y, v}: <> time>=MAXTIME under safe")
+    f = q.formula
+    assert f.minimize and f.observation and f.discrete == (A.Name(("ctrl", "location")),) and len(f.continuous) == 3
+    s = parse_query("simulate [<=10; 5] {x, y} under s").formula
+    assert s == A.Simulate(A.Num(10), 5, (A.Name(("x",)), A.Name(("y",))))
+    assert parse_query("simulate 3 [<=10] {x}").formula.runs == 3
+    assert parse_query('saveStrategy("out/s.json", safe)').formula == A.SaveStrategy("out/s.json", "safe")
+    q = parse_query('strategy s = loadStrategy {a}->{x} ("s.json")')
+    assert q.name == "s" and q.formula == A.LoadStrategy("s.json", (A.Name(("a",)),), (A.Name(("x",)),))
+
+
+@pytest.mark.parametrize("text,column,word", [
+    ("A[] !collide( && x", 15, "expected"),
+    ("control A[] x", 9, "':'"),
+    ("A[ x U ]", 8, "expression"),
+    ("strategy = control: A[] x", 10, "name"),
+    ("maxE(r)[<=10]: goal()", 16, "'<>'"),
+    ("A[] x $ y", 7, "unexpected character"),
+    ("A[] x y", 7, "end of the query"),
+    ("strategy s = A[] x", 1, "define a strategy"),
+    ("", 1, "empty"),
+])
+def test_syntax_errors_point_at_the_column(text, column, word):
+    with pytest.raises(QuerySyntaxError) as info:
+        parse_query(text)
+    err = info.value
+    assert err.line == 1 and err.column == column, str(err)
+    assert word in str(err)
+    assert "\n" not in str(err)  # one line for the CLI
+    caret = err.caret().split("\n")
+    assert caret[1].index("^") == column - 1
+
+
+def test_query_file_with_comments_and_line_numbers():
+    text = ("// the paper's queries\n" + "\n".join(PAPER[:3]) + "\n\n/* a\n comment */\nA<> goal() under safe\n"
+            "simulate [<=10] {x,\n y}\n")
+    qf = parse_query_file(text)
+    assert [q.line for q in qf.queries] == [2, 3, 4, 8, 9]
+    assert qf.queries[3].under == "safe" and len(qf.queries[4].formula.expressions) == 2
+    with pytest.raises(QuerySyntaxError) as info:
+        parse_query_file(text + "A[] x &&\n")
+    assert info.value.line == 11
+
+
+@pytest.mark.skipif(not SHARED.exists(), reason="../shared is absent")
+def test_the_papers_query_file_parses():
+    qf = parse_query_file((SHARED / "uppaal/paper-exp1/query_exp1.q").read_text())
+    assert [q.kind for q in qf.queries] == ["verify", "control", "optimize"]
+    assert qf.queries[2].under == "safe" and qf.queries[2].formula.observation
+    assert qf.queries[0].formula.body == A.Binary("&&", A.Unary("!", A.Name(("dStateEgo", "detection", "collide"))),
+                                                  A.Unary("!", A.Name(("dStateEgo", "detection", "outside"))))
+
+
+@pytest.mark.skipif(not SHARED.exists(), reason="../shared is absent")
+def test_queries_embedded_in_the_shared_models_parse():
+    import xml.etree.ElementTree as ET
+
+    count = 0
+    from commonupproad.query.parser import tokenize
+
+    for f in sorted((SHARED / "uppaal").glob("*/*.xml")):
+        for formula in ET.parse(f).getroot().iter("formula"):
+            text = (formula.text or "").strip()
+            if text and len(tokenize(text)) > 1:  # skip comment-only entries
+                parse_query(text)
+                count += 1
+    assert count >= 30

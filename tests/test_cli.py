@@ -346,3 +346,30 @@ def test_ctrl_c_gives_clean_inconclusive_with_statistics(tmp_path, engine):
     if out:  # interrupted during the search: the report carries statistics
         assert "stopped by interrupt" in out
         assert ("states expanded" if engine == "dfs" else "transitions") in out
+
+
+def test_query_command_runs_the_papers_queries(tmp_path):
+    qfile = tmp_path / "q.q"
+    qfile.write_text("E[] !collide() && !offroad()\nstrategy safe = control: A[] !collide() && !offroad()\n"
+                     "strategy r = maxE(reward)[<=MAXT]: <> goal() under safe\nA<> goal() under r\n")
+    proc = subprocess.run([sys.executable, "-m", "commonupproad.cli", "query", "--demo-name", "overtake",
+                           "--file", str(qfile), "--json"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    results = json.loads(proc.stdout)
+    assert [r["verdict"] for r in results] == ["satisfied", "satisfied", "done", "satisfied"]
+    assert results[1]["strategy"] == "safe" and results[0]["states"] > 0
+
+
+@pytest.mark.parametrize("args,word", [
+    (["-q", "A[] !collide( && x"], "1:15"),
+    (["-q", "A[] x > 1"], "supported"),
+    (["-q", "A[] !collide() && !offroad() under nope"], "unknown strategy"),
+    ([], "at least one"),
+    (["--file", "/nonexistent/q.q"], "cannot read"),
+])
+def test_query_command_bad_input(args, word):
+    proc = subprocess.run([sys.executable, "-m", "commonupproad.cli", "query", "--demo-name", "overtake", *args],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    err = proc.stderr.strip()
+    assert err and "\n" not in err and "Traceback" not in err and word in err

@@ -141,6 +141,69 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
     return report.exit_code
 
 
+@cli.command()
+@click.argument("scenario", required=False, type=click.Path(path_type=Path))
+@click.option("--demo-name", default=None, help="Use a demo scenario (overtake, tjunction) instead of SCENARIO.")
+@click.option("-q", "--query", "queries", multiple=True, help="A UPPAAL query (repeatable).")
+@click.option("--file", "query_file", type=click.Path(path_type=Path), default=None, help="A verifyta .q file.")
+@click.option("--planning-problem", "planning_problem", type=int, default=None, help="Planning problem id.")
+@click.option("--preset", default=None, help="Game preset: default, paper, thin.")
+@click.option("--horizon", type=int, default=None, help="Number of periods (the paper's MAXT).")
+@click.option("--period-steps", type=int, default=None, help="Scenario time steps per period.")
+@click.option("--opponents", type=click.Choice(["replay", "nondeterministic"]), default=None)
+@click.option("--state-budget", type=int, default=5_000_000, show_default=True, help="Max states to store.")
+@click.option("--time-limit", type=float, default=300.0, show_default=True, help="Max solving time (s).")
+@click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
+def query(scenario: Optional[Path], demo_name: Optional[str], queries: tuple[str, ...], query_file: Optional[Path],
+          planning_problem: Optional[int], preset: Optional[str], horizon: Optional[int],
+          period_steps: Optional[int], opponents: Optional[str], state_budget: int, time_limit: float,
+          as_json: bool) -> int:
+    """Answer UPPAAL queries (E[], control: A[], A[] ... under S, maxE ...) on a scenario's game."""
+    import dataclasses
+    import tempfile
+
+    from .engine.explore import Limits
+    from .game.options import preset as make_preset
+    from .game.timed_game import TimedGame
+    from .query import Model, parse_query, parse_query_file
+    from .scenario.demos import DEMOS
+    from .scenario.loader import load_task
+
+    if (scenario is None) == (demo_name is None):
+        _fail("give either SCENARIO or --demo-name")
+    if not queries and query_file is None:
+        _fail("give at least one --query or a --file")
+    parsed = [parse_query(q) for q in queries]
+    if query_file is not None:
+        try:
+            text = query_file.read_text()
+        except OSError as exc:
+            _fail(f"cannot read query file {query_file}: {exc.strerror or exc}")
+        parsed += list(parse_query_file(text).queries)
+    game_kw: dict = {}
+    if demo_name is not None:
+        if demo_name not in DEMOS:
+            _fail(f"unknown demo {demo_name!r} (known: {', '.join(DEMOS)})")
+        game_kw = dict(DEMOS[demo_name].game)
+        scenario = DEMOS[demo_name].write(Path(tempfile.mkdtemp(prefix="commonupproad-")))
+    demo_preset = game_kw.pop("preset", "default")
+    if preset is not None and preset != demo_preset:
+        game_kw = {}
+    options = make_preset(preset or demo_preset, **game_kw).with_(
+        horizon=horizon, period_steps=period_steps, opponents=opponents).validate()
+    task = load_task(scenario, planning_problem)
+    model = Model(TimedGame(task, options), Limits(max_states=state_budget, time_limit=time_limit))
+    results = [model.run(q) for q in parsed]
+    if as_json:
+        click.echo(json.dumps([dataclasses.asdict(r) for r in results], indent=2))
+    else:
+        for r in results:
+            extra = f", value {r.value:.3f}" if r.value is not None else ""
+            stored = f", strategy {r.strategy}" if r.strategy else ""
+            click.echo(f"{r.query}\n  -> {r.verdict} ({r.states} states, {r.seconds * 1000:.1f} ms{extra}{stored})")
+    return 3 if any(r.verdict == "inconclusive" for r in results) else 0
+
+
 def _inputs(dynamics: str, acc, yaw, steer, current) -> Optional[tuple[tuple[float, float], ...]]:
     """The action grid from --accelerations / --yaw-rates / --steering-rates, or None to keep the preset's."""
     if acc is None and yaw is None and steer is None:

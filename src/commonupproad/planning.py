@@ -49,6 +49,8 @@ class PlanReport:
     notes: tuple[str, ...] = field(default=())
     engine: str = "synthesis"
     queries: dict = field(default_factory=dict)
+    #: the drivability checker's verdicts on the written solution
+    validation: dict = field(default_factory=dict)
     version: str = __version__
 
     @property
@@ -87,6 +89,12 @@ class PlanReport:
                 f"search     {s['states_expanded']} states expanded, {s['states_memoised']} memoised,"
                 f" {s['seconds']:.2f} s{stop}"
             )
+        if self.validation:
+            v = self.validation
+            lines.append(f"validation {'valid' if v['valid'] else 'not valid'} by the CommonRoad drivability checker"
+                         f" (road boundary: {v['road_boundary_method']})")
+            for c in v["checks"]:
+                lines.append(f"           {c['name']}: {c['verdict']}" + (f" ({c['detail']})" if c["detail"] else ""))
         for note in self.notes:
             lines.append(f"note       {note}")
         for name, path in self.outputs.items():
@@ -117,6 +125,7 @@ def run_plan(
     limits: Limits | SearchLimits | None = None,
     gif: bool = True,
     engine: str = "synthesis",
+    validate: bool = True,
 ) -> PlanReport:
     """Plan on one CommonRoad scenario and write the results into ``out``.
 
@@ -167,6 +176,7 @@ def run_plan(
 
             traj = plan_to_trajectory(model, result.plan)
     goal_ts = None
+    validation: dict = {}
     t_written = time.perf_counter()
     if traj is not None:
         from .commonroad.files import write_scenario_with_plan, write_solution
@@ -177,6 +187,14 @@ def run_plan(
         write_solution(task, traj, out / SOLUTION_FILE)
         outputs["solution"] = str(out / SOLUTION_FILE)
         seconds["write"] = time.perf_counter() - t_written
+        if validate:
+            from .commonroad.files import make_solution
+            from .commonroad.validation import validate as run_validation
+
+            t_val = time.perf_counter()
+            clean, clean_problems = read_scenario(scenario_path)  # without the ego obstacle
+            validation = run_validation(clean, clean_problems, make_solution(task, traj)).to_dict()
+            seconds["validation"] = time.perf_counter() - t_val
         if gif:
             from .commonroad.animation import animate_plan
 
@@ -203,6 +221,7 @@ def run_plan(
         notes=tuple(notes) + _verdict_notes(verdict, stats),
         engine=engine,
         queries=queries,
+        validation=validation,
     )
     (out / REPORT_FILE).write_text(report.to_json() + "\n")
     return report

@@ -242,7 +242,11 @@ def _fint_py(x: float) -> int:
 
 # ------------------------------------------------------------------------------ KS
 class KSDynamics(Dynamics):
-    """CommonRoad's kinematic single-track model; state [x, y, delta, v, psi]; inputs (v_delta, a)."""
+    """CommonRoad's kinematic single-track model; state [x, y, delta, v, psi]; inputs (v_delta, a).
+
+    (x, y) is the vehicle's centre (CommonRoad's trajectory convention); the ODE moves the rear axle,
+    ``b`` behind it, exactly as commonroad-dc converts KS states.
+    """
 
     kind = "ks"
     labels = ("x", "y", "delta", "v", "psi")
@@ -275,7 +279,15 @@ class KSDynamics(Dynamics):
         from ..dynamics.ks import ks_successors
 
         real = np.ascontiguousarray(self.to_real(q))
-        sub = ks_successors(real, self.inputs, self.dt, self.k, self.substeps, self.bounds)
+        # CommonRoad's KS integrates the rear axle; trajectories (and our state) carry the centre,
+        # b = distance from the centre of gravity to the rear axle (as commonroad-dc converts)
+        b = self.task.ego.vehicle.b
+        rear = real.copy()
+        rear[:, 0] -= b * np.cos(real[:, 4])
+        rear[:, 1] -= b * np.sin(real[:, 4])
+        sub = ks_successors(rear, self.inputs, self.dt, self.k, self.substeps, self.bounds)
+        sub[..., 0] += b * np.cos(sub[..., 4])
+        sub[..., 1] += b * np.sin(sub[..., 4])
         v1 = sub[:, :, -1, 3]
         allowed = (sub[:, :, :, 3].min(axis=2) >= -1e-9) & (v1 <= self.v_max)
         # the drivability checker's friction circle: a^2 + (v psi')^2 <= a_max^2 at every sample

@@ -1,0 +1,55 @@
+"""The drivability checker's verdicts on our plans: KS plans are kinematically feasible for CommonRoad."""
+import pytest
+
+from commonupproad.commonroad.files import make_solution
+from commonupproad.commonroad.trajectory import run_to_trajectory
+from commonupproad.commonroad.validation import FAIL, PASS, validate
+from commonupproad.engine import synthesize
+from commonupproad.game import GameModel
+from commonupproad.scenario import VehicleState, load_task, read_scenario
+from commonupproad.scenario.demos import DEMOS
+
+
+def _plan_and_validate(task, game):
+    plan = synthesize(game)
+    assert plan.run is not None
+    traj = run_to_trajectory(game, plan.run)
+    scenario, problems = read_scenario(task.source)
+    return validate(scenario, problems, make_solution(task, traj))
+
+
+def test_ks_plan_passes_every_check_but_the_goal(demo_dir):
+    task = load_task(demo_dir["overtake"])
+    # a short KS game from the planning problem's start: safe, kinematically feasible, goal not yet reached
+    game = GameModel.from_task(task, "default", horizon=4)
+    report = _plan_and_validate(task, game)
+    verdicts = {c.name: c.verdict for c in report.checks}
+    assert verdicts == {"collision": PASS, "road compliance": PASS, "kinematic feasibility": PASS,
+                        "goal reached": FAIL}
+    assert not report.valid and report.road_boundary_method in ("triangulation", "obb_rectangles")
+
+
+def test_unicycle_plan_is_flagged_kinematically_infeasible(demo_dir):
+    task = load_task(demo_dir["overtake"])
+    report = _plan_and_validate(task, GameModel(task, DEMOS["overtake"].options()))
+    verdicts = {c.name: c.verdict for c in report.checks}
+    assert verdicts["collision"] == PASS and verdicts["road compliance"] == PASS and verdicts["goal reached"] == PASS
+    assert verdicts["kinematic feasibility"] == FAIL  # yaw-rate jumps: the known limit of the unicycle models
+
+
+def test_ks_goal_plan_is_a_valid_commonroad_solution(demo_dir):
+    """A KS plan that reaches the goal passes all four checks (the ego starts closer to the goal)."""
+    task = load_task(demo_dir["overtake"])
+    s = task.ego.initial_state
+    start = VehicleState(10, (44.0, 0.0), 0.0, 9.0)  # past the parked car, before the goal area, at 1 s
+    game = GameModel.from_task(task, "default", horizon=3, initial=start)
+    plan = synthesize(game)
+    assert plan.run is not None and plan.run.goal_step is not None
+    traj = run_to_trajectory(game, plan.run)
+    scenario, problems = read_scenario(task.source)
+    pp = problems.planning_problem_dict[task.ego.planning_problem_id]
+    pp.initial_state.position[:] = start.position  # the solution must start at the problem's initial state
+    pp.initial_state.orientation = start.orientation
+    pp.initial_state.time_step = start.time_step
+    report = validate(scenario, problems, make_solution(task, traj))
+    assert report.valid, report.to_text()

@@ -1,0 +1,839 @@
+"""Syntax and type checker for UPPAAL 5 ``nta`` models."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+from ...errors import InputError
+from . import parser as P
+from .ast import Expr, FuncDecl, Instantiation, Stmt, SystemDecl, TypeSpec, TypedefDecl, VarDecl
+from .model import Model, ModelXmlError, Template, read_model
+from .types import (BOOL, DOUBLE, ERROR, INT, INTLIKE, NUMERIC, RATE, STRING, VOID, Scope,
+                    Symbol, Type, assignable, builtin_scope, describe, same_type)
+
+
+class UppaalModelError(InputError):
+    """The UPPAAL model has syntax or type errors."""
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    severity: str  # "error" or "warning"
+    where: str  # place in the XML, e.g. "template Car, transition id3, guard"
+    line: int  # position inside the text of that place (1-based; 0 if unknown)
+    column: int
+    message: str
+
+    def __str__(self) -> str:
+        pos = f":{self.line}:{self.column}" if self.line else ""
+        return f"{self.severity}: {self.where}{pos}: {self.message}"
+
+
+@dataclass
+class CheckResult:
+    diagnostics: list = field(default_factory=list)
+
+    @property
+    def errors(self) -> list:
+        return [d for d in self.diagnostics if d.severity == "error"]
+
+    @property
+    def warnings(self) -> list:
+        return [d for d in self.diagnostics if d.severity == "warning"]
+
+    @property
+    def ok(self) -> bool:
+        return not self.errors
+
+    def raise_if_errors(self) -> None:
+        errs = self.errors
+        if errs:
+            first = str(errs[0]).replace("\n", " ")
+            more = f" (and {len(errs) - 1} more errors)" if len(errs) > 1 else ""
+            raise UppaalModelError(f"UPPAAL model check failed: {first}{more}")
+
+
+def check_model(source) -> CheckResult:
+    """Check an UPPAAL model given as a path or as XML text."""
+    res = CheckResult()
+    try:
+        model = read_model(source)
+    except ModelXmlError as e:
+        res.diagnostics.append(Diagnostic("error", "XML document", e.line, e.col, e.message))
+        return res
+    except OSError as e:
+        res.diagnostics.append(Diagnostic("error", "XML document", 0, 0,
+                                          f"cannot read model: {e.strerror or e}"))
+        return res
+    Checker(res.diagnostics).check(model)
+    return res
+
+
+class _Abort(Exception):
+    pass
+
+
+def _root_name(e: Expr) -> str:
+    while e.kind in ("index", "member") and e.args:
+        e = e.args[0]
+    return e.value if e.kind == "id" else ""
+
+
+def _show(e: Expr) -> str:
+    if e.kind == "id":
+        return e.value
+    if e.kind == "index":
+        return _show(e.args[0]) + "[...]"
+    if e.kind == "member":
+        return _show(e.args[0]) + "." + e.value
+    return "expression"
+
+
+class Checker:
+    def __init__(self, diags: list):
+        self.diags = diags
+        self.where = ""
+        self.allow_deriv = False
+        self.ret_type: Optional[Type] = None
+        self.global_scope = Scope(builtin_scope(), "global")
+        self.type_names: set = set()
+
+    # -- reporting ------------------------------------------------------------------
+    def error(self, node, message: str) -> None:
+        line, col = (node.line, node.col) if node is not None else (0, 0)
+        self.diags.append(Diagnostic("error", self.where, line, col, message))
+
+    def warning(self, node, message: str) -> None:
+        line, col = (node.line, node.col) if node is not None else (0, 0)
+        self.diags.append(Diagnostic("warning", self.where, line, col, message))
+
+    def syntax(self, e: P.ParseError) -> None:
+        self.diags.append(Diagnostic("error", self.where, e.line, e.col, f"syntax error: {e.message}"))
+
+    # -- driver ------------------------------------------------------------------------
+    def check(self, m: Model) -> None:
+        self.where = "global declaration"
+        self.check_decl_text(m.declaration, self.global_scope)
+        global_types = set(self.type_names)
+
+        templates: dict[str, tuple[Template, list]] = {}
+        for t in m.templates:
+            self.where = f"template {t.name or '?'}"
+            if not t.name:
+                self.error(None, "template has no name")
+            elif t.name in templates:
+                self.error(None, f"duplicate template name '{t.name}'")
+            params = self.check_template(t, global_types)
+            templates.setdefault(t.name, (t, params))
+
+        self.type_names = set(global_types)
+        self.where = "system declaration"
+        self.check_system(m.system, templates)
+
+    def check_decl_text(self, text: str, scope: Scope, system: bool = False) -> list:
+        try:
+            decls, names = P.parse_declarations(text, self.type_names, system=system)
+        except P.ParseError as e:
+            self.syntax(e)
+            return []
+        self.type_names = set(names)
+        out = []
+        for d in decls:
+            if isinstance(d, (Instantiation, SystemDecl)):
+                out.append(d)
+            else:
+                self.declare(d, scope)
+        return out
+
+    # -- declarations ---------------------------------------------------------------------
+    def declare(self, d, scope: Scope, is_param: bool = False) -> None:
+        if isinstance(d, TypedefDecl):
+            t = self.apply_dims(self.resolve_type(d.type, scope), d.dims, scope)
+            self.add_symbol(scope, Symbol(d.name, "type", t.with_(name=d.name) if not t.name else t,
+                                          line=d.line, col=d.col), d)
+        elif isinstance(d, FuncDecl):
+            self.declare_function(d, scope)
+        elif isinstance(d, VarDecl):
+            self.declare_var(d, scope, is_param)
+
+    def add_symbol(self, scope: Scope, sym: Symbol, node) -> None:
+        if sym.name in scope.symbols:
+            self.error(node, f"redeclaration of '{sym.name}'")
+            return
+        scope.add(sym)
+
+    def declare_var(self, d: VarDecl, scope: Scope, is_param: bool = False) -> Symbol:
+        base = self.resolve_type(d.type, scope)
+        t = self.apply_dims(base, d.dims, scope)
+        if t.kind == "void":
+            self.error(d, f"variable '{d.name}' declared void")
+            t = ERROR
+        sym = Symbol(d.name, "var", t, line=d.line, col=d.col)
+        if d.init is not None:
+            if t.kind == "chan" or (t.kind == "array" and self.leaf(t).kind == "chan"):
+                self.error(d.init, f"channel '{d.name}' cannot have an initialiser")
+            else:
+                self.check_init(t, d.init, scope, d.name)
+                if t.const:
+                    sym.value = self.const_value(d.init, scope)
+        elif t.const and not is_param and t.kind not in ("error",):
+            self.error(d, f"constant '{d.name}' has no initialiser")
+        self.add_symbol(scope, sym, d)
+        return sym
+
+    @staticmethod
+    def leaf(t: Type) -> Type:
+        while t.kind == "array":
+            t = t.elem
+        return t
+
+    def declare_function(self, f: FuncDecl, scope: Scope) -> None:
+        ret = self.resolve_type(f.ret, scope)
+        fscope = Scope(scope, f.name)
+        params = []
+        for p in f.params:
+            sym = self.declare_var(p, fscope, is_param=True)
+            params.append((p.name, sym.type, p.ref))
+        fsym = Symbol(f.name, "func", ret=ret, params=params, line=f.line, col=f.col)
+        self.add_symbol(scope, fsym, f)  # before the body: recursion
+        saved = self.ret_type
+        self.ret_type = ret
+        try:
+            self.check_stmt(f.body, fscope, new_scope=False)
+        finally:
+            self.ret_type = saved
+
+    def resolve_type(self, ts: TypeSpec, scope: Scope) -> Type:
+        pre = set(ts.prefixes)
+        if ts.base == "name":
+            sym = scope.lookup(ts.name)
+            if sym is None:
+                self.error(ts, f"unknown type '{ts.name}'")
+                return ERROR
+            if sym.kind != "type":
+                self.error(ts, f"'{ts.name}' is not a type")
+                return ERROR
+            t = sym.type
+        elif ts.base == "int":
+            t = Type("int")
+            if ts.range:
+                lo = self.const_int(ts.range[0], scope, "integer range bound")
+                hi = self.const_int(ts.range[1], scope, "integer range bound")
+                if lo is not None and hi is not None:
+                    if lo > hi:
+                        self.error(ts, f"empty integer range [{lo},{hi}]")
+                    t = Type("int", lo, hi)
+        elif ts.base == "scalar":
+            n = self.const_int(ts.size, scope, "scalar size")
+            t = Type("scalar", 0, None if n is None else n - 1)
+        elif ts.base == "struct":
+            fields = {}
+            for fd in ts.fields:
+                ft = self.apply_dims(self.resolve_type(fd.type, scope), fd.dims, scope)
+                if fd.name in fields:
+                    self.error(fd, f"duplicate struct field '{fd.name}'")
+                fields[fd.name] = ft
+            t = Type("struct", fields=fields)
+        else:
+            t = {"bool": BOOL, "double": DOUBLE, "clock": Type("clock"), "chan": Type("chan"),
+                 "void": VOID}[ts.base]
+        if "hybrid" in pre and t.kind != "clock":
+            self.error(ts, "'hybrid' applies only to clocks")
+        if ("broadcast" in pre or "urgent" in pre) and t.kind != "chan":
+            self.error(ts, "'broadcast'/'urgent' apply only to channels")
+        if pre:
+            t = t.with_(const=t.const or "const" in pre, hybrid=t.hybrid or "hybrid" in pre,
+                        broadcast=t.broadcast or "broadcast" in pre,
+                        urgent=t.urgent or "urgent" in pre, meta=t.meta or "meta" in pre)
+        return t
+
+    def apply_dims(self, t: Type, dims: list, scope: Scope) -> Type:
+        for dim in reversed(dims):
+            size = None
+            if dim.type is not None:
+                it = self.resolve_type(dim.type, scope)
+                if it.kind == "error":
+                    pass
+                elif not it.bounded:
+                    self.error(dim, f"array dimension type {describe(it)} is not bounded")
+                elif it.hi is not None and it.lo is not None:
+                    size = it.hi - it.lo + 1
+            else:
+                size = self.const_int(dim.expr, scope, "array size")
+                if size is not None and size < 0:
+                    self.error(dim, f"array size must not be negative, got {size}")
+                elif size == 0:
+                    self.warning(dim, "array of size 0")
+            t = Type("array", elem=t, size=size, const=t.const)
+        return t
+
+    def check_init(self, target: Type, init: Expr, scope: Scope, name: str) -> None:
+        if init.kind == "initlist":
+            if target.kind == "array":
+                if target.size is not None and len(init.args) > target.size:
+                    self.error(init, f"too many initialisers for '{name}': array of size {target.size} "
+                                     f"given {len(init.args)}")
+                for item in init.args:
+                    self.check_init(target.elem, item, scope, name)
+            elif target.kind == "struct":
+                fields = list(target.fields.items())
+                if len(init.args) > len(fields):
+                    self.error(init, f"too many initialisers for '{name}': struct has {len(fields)} "
+                                     f"fields, given {len(init.args)}")
+                for item, (_, ft) in zip(init.args, fields):
+                    self.check_init(ft, item, scope, name)
+            elif target.kind != "error":
+                self.error(init, f"initialiser list for '{name}' of non-aggregate type {describe(target)}")
+            return
+        t = self.expr(init, scope)
+        if not assignable(target, t):
+            self.error(init, f"cannot initialise '{name}' of type {describe(target)} with {describe(t)}")
+
+    # -- constants ---------------------------------------------------------------------
+    def const_int(self, e: Optional[Expr], scope: Scope, what: str) -> Optional[int]:
+        if e is None:
+            return None
+        t = self.expr(e, scope)
+        if t.kind not in INTLIKE:
+            self.error(e, f"{what} must be an integer, got {describe(t)}")
+            return None
+        v = self.const_value(e, scope)
+        if v is None:
+            return None
+        if isinstance(v, float):
+            return int(v)
+        return int(v)
+
+    def const_value(self, e: Expr, scope: Scope):
+        """Compile-time value of ``e`` or None when unknown."""
+        try:
+            return self._cv(e, scope)
+        except (_Abort, ZeroDivisionError, OverflowError, TypeError, ValueError, RecursionError):
+            return None
+
+    def _cv(self, e: Expr, scope: Scope):
+        k = e.kind
+        if k in ("int", "double", "bool"):
+            return e.value
+        if k == "id":
+            sym = scope.lookup(e.value)
+            if sym is None or sym.kind != "var" or not sym.type.const or sym.value is None:
+                raise _Abort
+            return sym.value
+        if k == "unary":
+            v = self._cv(e.args[0], scope)
+            return {"-": lambda: -v, "+": lambda: v, "!": lambda: not v, "~": lambda: ~int(v)}[e.op]()
+        if k == "ternary":
+            return self._cv(e.args[1] if self._cv(e.args[0], scope) else e.args[2], scope)
+        if k == "binary":
+            a = self._cv(e.args[0], scope)
+            b = self._cv(e.args[1], scope)
+            op = e.op
+            if op == "/":
+                if isinstance(a, float) or isinstance(b, float):
+                    return a / b
+                q = abs(a) // abs(b)
+                return q if (a >= 0) == (b >= 0) else -q
+            if op == "%":
+                return int(a) - int(b) * int(a / b)
+            fn = {"+": lambda: a + b, "-": lambda: a - b, "*": lambda: a * b,
+                  "<<": lambda: a << b, ">>": lambda: a >> b, "&": lambda: a & b,
+                  "|": lambda: a | b, "^": lambda: a ^ b, "==": lambda: a == b,
+                  "!=": lambda: a != b, "<": lambda: a < b, "<=": lambda: a <= b,
+                  ">": lambda: a > b, ">=": lambda: a >= b, "&&": lambda: bool(a and b),
+                  "||": lambda: bool(a or b)}.get(op)
+            if fn is None:
+                raise _Abort
+            return fn()
+        raise _Abort
+
+    # -- statements ---------------------------------------------------------------------
+    def check_stmt(self, s: Stmt, scope: Scope, new_scope: bool = True) -> None:
+        k = s.kind
+        if k == "block":
+            inner = Scope(scope) if new_scope else scope
+            for st in s.body:
+                self.check_stmt(st, inner)
+        elif k == "decl":
+            for d in s.body:
+                if isinstance(d, FuncDecl):
+                    self.error(d, f"function '{d.name}' defined inside a function")
+                else:
+                    self.declare(d, scope)
+        elif k == "expr":
+            self.expr(s.expr, scope)
+        elif k in ("if", "while", "do"):
+            self.condition(s.expr, scope, f"'{k}' condition")
+            for b in s.body:
+                self.check_stmt(b, scope)
+            if k == "if" and s.extra is not None:
+                self.check_stmt(s.extra, scope)
+        elif k == "for":
+            init, step = s.extra
+            if init is not None:
+                self.expr(init, scope)
+            if s.expr is not None:
+                self.condition(s.expr, scope, "'for' condition")
+            if step is not None:
+                self.expr(step, scope)
+            self.check_stmt(s.body[0], scope)
+        elif k == "forrange":
+            name, ts, line, col = s.extra
+            inner = Scope(scope)
+            self.bound_var(inner, name, ts, line, col, "'for' range")
+            self.check_stmt(s.body[0], inner)
+        elif k == "return":
+            rt = self.ret_type
+            if s.expr is None:
+                if rt is not None and rt.kind not in ("void", "error"):
+                    self.error(s, f"return without a value in function returning {describe(rt)}")
+            else:
+                t = self.expr(s.expr, scope)
+                if rt is not None and rt.kind == "void":
+                    self.error(s.expr, "return with a value in a void function")
+                elif rt is not None and not assignable(rt.with_(const=False), t):
+                    self.error(s.expr, f"cannot return {describe(t)} from function returning {describe(rt)}")
+
+    def bound_var(self, scope: Scope, name: str, ts: TypeSpec, line: int, col: int, what: str) -> None:
+        t = self.resolve_type(ts, scope)
+        if t.kind != "error" and not t.bounded:
+            self.diags.append(Diagnostic("error", self.where, line, col,
+                                         f"{what} variable '{name}' must have a bounded integer or "
+                                         f"scalar type, got {describe(t)}"))
+        scope.add(Symbol(name, "var", t.with_(const=True), line=line, col=col))
+
+    def condition(self, e: Expr, scope: Scope, what: str) -> None:
+        t = self.expr(e, scope)
+        if t.kind not in INTLIKE and t.kind != "error":
+            self.error(e, f"{what} must be boolean, got {describe(t)}")
+
+    # -- expressions -------------------------------------------------------------------------
+    def expr(self, e: Expr, scope: Scope) -> Type:
+        t, _ = self.typed(e, scope)
+        return t
+
+    def typed(self, e: Expr, scope: Scope) -> tuple[Type, bool]:
+        """(type, is_lvalue) of ``e``; reports problems and returns ERROR on failure."""
+        k = e.kind
+        if k == "int":
+            return INT, False
+        if k == "double":
+            return DOUBLE, False
+        if k == "bool":
+            return BOOL, False
+        if k == "string":
+            return STRING, False
+        if k == "id":
+            sym = scope.lookup(e.value)
+            if sym is None:
+                self.error(e, f"undeclared identifier '{e.value}'")
+                return ERROR, True
+            if sym.kind == "var":
+                return sym.type, True
+            what = {"func": "function", "builtin": "function", "type": "type",
+                    "template": "template", "process": "process"}.get(sym.kind, sym.kind)
+            self.error(e, f"{what} '{e.value}' used as a value")
+            return ERROR, False
+        if k == "initlist":
+            self.error(e, "initialiser list not allowed here")
+            return ERROR, False
+        if k == "comma":
+            t = ERROR
+            for a in e.args:
+                t = self.expr(a, scope)
+            return t, False
+        if k == "index":
+            bt, lv = self.typed(e.args[0], scope)
+            it = self.expr(e.args[1], scope)
+            if it.kind not in INTLIKE and it.kind != "scalar":
+                self.error(e.args[1], f"array index must be an integer, got {describe(it)}")
+            if bt.kind == "error":
+                return ERROR, lv
+            if bt.kind != "array":
+                self.error(e, f"'{_show(e.args[0])}' of type {describe(bt)} is not an array")
+                return ERROR, lv
+            v = self.const_value(e.args[1], scope)
+            if isinstance(v, int) and bt.size is not None and not (0 <= v < bt.size):
+                self.error(e.args[1], f"index {v} out of bounds for array of size {bt.size}")
+            el = bt.elem
+            return (el.with_(const=True) if bt.const and not el.const else el), lv
+        if k == "member":
+            bt, lv = self.typed(e.args[0], scope)
+            if bt.kind == "error":
+                return ERROR, lv
+            if bt.kind != "struct":
+                self.error(e, f"member access '.{e.value}' on '{_show(e.args[0])}' of non-struct type "
+                              f"{describe(bt)}")
+                return ERROR, lv
+            ft = bt.fields.get(e.value)
+            if ft is None:
+                self.error(e, f"{describe(bt.with_(const=False))} has no field '{e.value}'")
+                return ERROR, lv
+            return (ft.with_(const=True) if bt.const and not ft.const else ft), lv
+        if k == "call":
+            return self.call(e, scope), False
+        if k == "unary":
+            t = self.expr(e.args[0], scope)
+            if t.kind == "error":
+                return ERROR, False
+            if e.op == "!":
+                if t.kind not in INTLIKE and t.kind != "clock":
+                    self.error(e, f"operand of '!' must be boolean, got {describe(t)}")
+                    return ERROR, False
+                return BOOL, False
+            if e.op == "~":
+                if t.kind not in INTLIKE:
+                    self.error(e, f"operand of '~' must be an integer, got {describe(t)}")
+                    return ERROR, False
+                return INT, False
+            if t.kind not in NUMERIC:
+                self.error(e, f"operand of unary '{e.op}' must be numeric, got {describe(t)}")
+                return ERROR, False
+            return (INT if t.kind == "bool" else t.with_(const=False, name="", lo=None, hi=None)), False
+        if k in ("prefix", "postfix"):
+            t, lv = self.typed(e.args[0], scope)
+            self.require_modifiable(e.args[0], t, lv, f"operand of '{e.op}'")
+            if t.kind not in ("int", "double", "clock", "error"):
+                self.error(e, f"operand of '{e.op}' must be numeric, got {describe(t)}")
+                return ERROR, False
+            return t.with_(const=False), k == "prefix"
+        if k == "assign":
+            return self.assign(e, scope), False
+        if k == "binary":
+            return self.binary(e, scope), False
+        if k == "ternary":
+            self.condition(e.args[0], scope, "condition of '?:'")
+            a = self.expr(e.args[1], scope)
+            b = self.expr(e.args[2], scope)
+            if a.kind == "error" or b.kind == "error":
+                return ERROR, False
+            if a.kind in NUMERIC and b.kind in NUMERIC:
+                if "double" in (a.kind, b.kind):
+                    return DOUBLE, False
+                return (a if a.kind == b.kind else INT).with_(const=False), False
+            if not same_type(a, b):
+                self.error(e, f"branches of '?:' have incompatible types {describe(a)} and {describe(b)}")
+                return ERROR, False
+            return a, False
+        if k == "deriv":
+            t, lv = self.typed(e.args[0], scope)
+            if not self.allow_deriv:
+                self.error(e, f"derivative '{_show(e.args[0])}'' is only allowed in invariants")
+            if t.kind not in ("clock", "error"):
+                self.error(e, f"derivative of '{_show(e.args[0])}' of non-clock type {describe(t)}")
+            return RATE, False
+        if k == "quant":
+            name, ts, line, col = e.value
+            inner = Scope(scope)
+            self.bound_var(inner, name, ts, line, col, f"'{e.op}'")
+            body = self.expr(e.args[0], inner)
+            if e.op == "sum":
+                if body.kind not in NUMERIC:
+                    self.error(e.args[0], f"body of 'sum' must be numeric, got {describe(body)}")
+                    return ERROR, False
+                return (DOUBLE if body.kind == "double" else INT), False
+            if body.kind not in INTLIKE and body.kind != "error":
+                self.error(e.args[0], f"body of '{e.op}' must be boolean, got {describe(body)}")
+            return BOOL, False
+        self.error(e, f"unsupported expression '{k}'")
+        return ERROR, False
+
+    def require_modifiable(self, target: Expr, t: Type, lv: bool, what: str) -> bool:
+        if t.kind == "error":
+            return False
+        if not lv:
+            self.error(target, f"{what} is not assignable (not a variable)")
+            return False
+        if t.const:
+            name = _root_name(target) or _show(target)
+            self.error(target, f"assignment to constant '{name}'")
+            return False
+        return True
+
+    def assign(self, e: Expr, scope: Scope) -> Type:
+        lhs, rhs = e.args
+        lt, lv = self.typed(lhs, scope)
+        rt = self.expr(rhs, scope)
+        ok = self.require_modifiable(lhs, lt, lv, "left side of assignment")
+        if not ok or rt.kind == "error":
+            return lt if lt.kind != "error" else ERROR
+        if e.op != "=":
+            op = e.op[:-1]
+            if op in ("+", "-", "*", "/"):
+                if lt.kind not in NUMERIC or rt.kind not in NUMERIC:
+                    self.error(e, f"invalid operands to '{e.op}': {describe(lt)} and {describe(rt)}")
+                elif lt.kind in INTLIKE and rt.kind not in INTLIKE:
+                    self.error(e, f"cannot assign {describe(rt)} to '{_show(lhs)}' of type {describe(lt)}")
+            elif lt.kind not in INTLIKE or rt.kind not in INTLIKE:
+                self.error(e, f"operands of '{e.op}' must be integers, got {describe(lt)} and {describe(rt)}")
+            return lt
+        if lt.kind == "chan":
+            self.error(e, f"cannot assign to channel '{_show(lhs)}'")
+        elif not assignable(lt, rt):
+            self.error(e, f"cannot assign {describe(rt)} to '{_show(lhs)}' of type {describe(lt)}")
+        return lt
+
+    def binary(self, e: Expr, scope: Scope) -> Type:
+        a = self.expr(e.args[0], scope)
+        b = self.expr(e.args[1], scope)
+        if a.kind == "error" or b.kind == "error":
+            return BOOL if e.op in ("==", "!=", "<", "<=", ">", ">=", "&&", "||", "imply") else ERROR
+        op = e.op
+        if op in ("&&", "||", "imply"):
+            for side, t in ((e.args[0], a), (e.args[1], b)):
+                if t.kind not in INTLIKE:
+                    self.error(side, f"operand of '{op}' must be boolean, got {describe(t)}")
+            return BOOL
+        if op in ("==", "!="):
+            if a.kind in NUMERIC and b.kind in NUMERIC:
+                return BOOL
+            if a.kind == b.kind and a.kind in ("scalar", "struct", "array") and same_type(a, b):
+                return BOOL
+            self.error(e, f"cannot compare {describe(a)} with {describe(b)} using '{op}'")
+            return BOOL
+        if op in ("<", "<=", ">", ">="):
+            if a.kind in NUMERIC and b.kind in NUMERIC:
+                return BOOL
+            self.error(e, f"invalid operands to '{op}': {describe(a)} and {describe(b)}")
+            return BOOL
+        if op in ("%", "<<", ">>", "&", "|", "^"):
+            if a.kind in INTLIKE and b.kind in INTLIKE:
+                return BOOL if (a.kind == b.kind == "bool" and op in "&|^") else INT
+            self.error(e, f"operands of '{op}' must be integers, got {describe(a)} and {describe(b)}")
+            return ERROR
+        # + - * /
+        if a.kind not in NUMERIC or b.kind not in NUMERIC:
+            self.error(e, f"invalid operands to '{op}': {describe(a)} and {describe(b)}")
+            return ERROR
+        kinds = {a.kind, b.kind}
+        if "double" in kinds or "rate" in kinds:
+            return DOUBLE
+        if "clock" in kinds:
+            return Type("clock")
+        return INT
+
+    def call(self, e: Expr, scope: Scope) -> Type:
+        name = e.value
+        sym = scope.lookup(name)
+        args = e.args
+        if sym is None:
+            self.error(e, f"call of undeclared function '{name}'")
+            for a in args:
+                self.expr(a, scope)
+            return ERROR
+        if sym.kind == "builtin":
+            if len(args) != len(sym.params):
+                self.error(e, f"function '{name}' expects {len(sym.params)} argument"
+                              f"{'s' if len(sym.params) != 1 else ''} but got {len(args)}")
+            for i, a in enumerate(args):
+                t = self.expr(a, scope)
+                want = sym.params[i] if i < len(sym.params) else "num"
+                if t.kind == "error":
+                    continue
+                if want == "int" and t.kind not in INTLIKE:
+                    self.error(a, f"argument {i + 1} of '{name}' must be an integer, got {describe(t)}")
+                elif want == "num" and t.kind not in ("int", "bool", "double", "clock"):
+                    self.error(a, f"argument {i + 1} of '{name}' must be numeric, got {describe(t)}")
+            return sym.ret
+        if sym.kind != "func":
+            self.error(e, f"'{name}' is not a function")
+            for a in args:
+                self.expr(a, scope)
+            return ERROR
+        self.check_args(e, f"function '{name}'", sym.params, args, scope)
+        return sym.ret
+
+    def check_args(self, node: Expr, what: str, params: list, args: list, scope: Scope) -> None:
+        if len(args) != len(params):
+            self.error(node, f"{what} expects {len(params)} argument{'s' if len(params) != 1 else ''} "
+                             f"but got {len(args)}")
+        for i, a in enumerate(args):
+            t, lv = self.typed(a, scope)
+            if i >= len(params) or t.kind == "error":
+                continue
+            pname, pt, ref = params[i]
+            if pt.kind == "error":
+                continue
+            if ref:
+                if not lv:
+                    self.error(a, f"argument {i + 1} of {what} must be a variable (reference parameter "
+                                  f"'{pname}')")
+                elif t.const and not pt.const:
+                    self.error(a, f"constant '{_root_name(a) or _show(a)}' passed to non-const reference "
+                                  f"parameter '{pname}' of {what}")
+                elif not same_type(pt, t) and not (pt.kind == t.kind == "clock"):
+                    self.error(a, f"argument {i + 1} of {what} has type {describe(t)}, reference parameter "
+                                  f"'{pname}' needs {describe(pt)}")
+            elif not assignable(pt.with_(const=False), t):
+                self.error(a, f"argument {i + 1} of {what} has type {describe(t)}, parameter '{pname}' "
+                              f"needs {describe(pt)}")
+
+    # -- templates ------------------------------------------------------------------------------
+    def check_template(self, t: Template, global_types: set) -> list:
+        tname = t.name or "?"
+        self.type_names = set(global_types)
+        scope = Scope(self.global_scope, tname)
+        params = []
+        self.where = f"template {tname}, parameter"
+        try:
+            pdecls = P.parse_parameters(t.parameter, self.type_names)
+        except P.ParseError as e:
+            self.syntax(e)
+            pdecls = []
+        for p in pdecls:
+            sym = self.declare_var(p, scope, is_param=True)
+            params.append((p.name, sym.type, p.ref))
+        self.where = f"template {tname}, declaration"
+        self.check_decl_text(t.declaration, scope)
+
+        self.where = f"template {tname}"
+        ids: dict[str, object] = {}
+        names: set = set()
+        for loc in t.locations + t.branchpoints:
+            if not loc.id:
+                self.error(None, "location without id")
+            elif loc.id in ids:
+                self.error(None, f"duplicate location id '{loc.id}'")
+            ids[loc.id] = loc
+            if loc.name:
+                if loc.name in names:
+                    self.error(None, f"duplicate location name '{loc.name}'")
+                names.add(loc.name)
+                if not loc.name.replace("_", "a").isalnum() or loc.name[0].isdigit():
+                    self.error(None, f"location name '{loc.name}' is not an identifier")
+        if not t.locations:
+            self.error(None, "template has no locations")
+        if t.init is None:
+            if t.locations:
+                self.error(None, "template has no initial location (missing <init>)")
+        elif t.init not in ids or ids[t.init].branchpoint:
+            self.error(None, f"initial location '{t.init}' is not a location of the template")
+
+        for loc in t.locations:
+            label = f"location {loc.id}" + (f" ({loc.name})" if loc.name else "")
+            if loc.urgent and loc.committed:
+                self.where = f"template {tname}, {label}"
+                self.error(None, "location is both urgent and committed")
+            for lb in loc.labels:
+                self.where = f"template {tname}, {label}, {lb.kind}"
+                self.check_label(lb.kind, lb.text, scope, on_location=True)
+        for tr in t.transitions:
+            place = f"template {tname}, transition {tr.id}"
+            self.where = place
+            for end, ref in (("source", tr.source), ("target", tr.target)):
+                if ref is None:
+                    self.error(None, f"transition has no {end}")
+                elif ref not in ids:
+                    self.error(None, f"transition {end} '{ref}' is not a location of template {tname}")
+            escope = Scope(scope, tr.id)
+            kinds = [lb.kind for lb in tr.labels]
+            ordered = sorted(tr.labels, key=lambda lb: 0 if lb.kind == "select" else 1)
+            for kd in set(kinds):
+                if kd != "comments" and kinds.count(kd) > 1:
+                    self.where = place
+                    self.error(None, f"transition has more than one {kd} label")
+            for lb in ordered:
+                self.where = f"{place}, {lb.kind}"
+                self.check_label(lb.kind, lb.text, escope, on_location=False)
+        return params
+
+    def check_label(self, kind: str, text: str, scope: Scope, on_location: bool) -> None:
+        tn = self.type_names
+        if kind in ("comments", "testcode", "") or not text.strip():
+            return
+        try:
+            if kind == "invariant" and on_location:
+                e = P.parse_expression(text, tn)
+                self.allow_deriv = True
+                try:
+                    self.condition(e, scope, "invariant")
+                finally:
+                    self.allow_deriv = False
+            elif kind == "exponentialrate" and on_location:
+                for e in P.parse_rate(text, tn):
+                    self.numeric(e, scope, "exponential rate")
+            elif kind == "guard" and not on_location:
+                self.condition(P.parse_expression(text, tn), scope, "guard")
+            elif kind == "synchronisation" and not on_location:
+                ch, _ = P.parse_sync(text, tn)
+                t = self.expr(ch, scope)
+                if t.kind not in ("chan", "error"):
+                    self.error(ch, f"synchronisation on '{_show(ch)}' which is not a channel "
+                                   f"(type {describe(t)})")
+            elif kind == "assignment" and not on_location:
+                for e in P.parse_expression_list(text, tn):
+                    self.expr(e, scope)
+            elif kind == "select" and not on_location:
+                for name, ts, line, col in P.parse_select(text, tn):
+                    if name in scope.symbols:
+                        self.diags.append(Diagnostic("error", self.where, line, col,
+                                                     f"duplicate select variable '{name}'"))
+                    self.bound_var(scope, name, ts, line, col, "select")
+            elif kind == "probability" and not on_location:
+                self.numeric(P.parse_expression(text, tn), scope, "probability weight")
+            else:
+                self.warning(None, f"unknown label kind '{kind}' on a "
+                                   f"{'location' if on_location else 'transition'}")
+        except P.ParseError as e:
+            self.syntax(e)
+
+    def numeric(self, e: Expr, scope: Scope, what: str) -> None:
+        t = self.expr(e, scope)
+        if t.kind not in ("int", "bool", "double", "error"):
+            self.error(e, f"{what} must be numeric, got {describe(t)}")
+
+    # -- system ------------------------------------------------------------------------------------
+    def check_system(self, text: str, templates: dict) -> None:
+        scope = Scope(self.global_scope, "system")
+        decls = self.check_decl_text(text, scope, system=True)
+        if not text.strip():
+            self.error(None, "model has no system declaration")
+            return
+        procs: dict[str, list] = {}
+        system_lines = []
+        for d in decls:
+            if isinstance(d, Instantiation):
+                target = templates.get(d.template)
+                params = None
+                if target is not None:
+                    params = target[1]
+                elif d.template in procs:
+                    params = procs[d.template]
+                else:
+                    self.error(d, f"unknown template '{d.template}' in instantiation of '{d.name}'")
+                if d.name in procs or d.name in templates or scope.lookup(d.name) is not None:
+                    self.error(d, f"process name '{d.name}' is already declared")
+                pscope = Scope(scope)
+                own = []
+                for p in d.params:
+                    s = self.declare_var(p, pscope, is_param=True)
+                    own.append((p.name, s.type, p.ref))
+                if params is not None:
+                    self.check_args(Expr(d.line, d.col, "call"), f"template '{d.template}'", params,
+                                    d.args, pscope)
+                procs[d.name] = own
+            else:
+                system_lines.append(d)
+        if not system_lines:
+            self.error(None, "system declaration has no 'system' line")
+        if len(system_lines) > 1:
+            self.error(system_lines[1], "more than one 'system' line")
+        seen = set()
+        for sl in system_lines:
+            for name, line, col in sl.names:
+                node = Expr(line, col, "id", value=name)
+                if name in seen:
+                    self.error(node, f"process '{name}' listed twice in system line")
+                seen.add(name)
+                if name in procs:
+                    if procs[name]:
+                        self.error(node, f"partially instantiated process '{name}' cannot be listed directly")
+                    continue
+                if name in templates:
+                    bad = [p for p in templates[name][1] if p[2] or not p[1].bounded]
+                    if bad:
+                        self.error(node, f"template '{name}' has parameter '{bad[0][0]}' and must be "
+                                         f"instantiated before use in the system line")
+                    continue
+                self.error(node, f"system line names unknown process or template '{name}'")

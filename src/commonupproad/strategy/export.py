@@ -1,0 +1,297 @@
+"""Export a :class:`.DecisionTree` as JSON, Python, C, DOT/PNG or a UPPAAL function.
+
+Every code export decides exactly as :meth:`.DecisionTree.predict` on one
+observation: go low when ``x[f] <= threshold`` (thresholds are printed so they
+parse back to the same double), return the leaf's action id, ``-1`` for "no
+action", and ``-1`` first when a discrete column (the first ``integer_dims``)
+holds a non-integer.
+
+``style`` picks the code shape: ``"nested"`` (if/else; readable, but Python
+refuses more than ~100 nesting levels), ``"table"`` (node arrays and a loop;
+any depth and size) or ``"auto"`` (nested up to depth :data:`NESTED_MAX_DEPTH`
+and :data:`NESTED_MAX_SIZE` nodes, else table).
+
+* :func:`to_python` - a dependency-free module defining ``predict(obs)`` (a sequence
+  of ``n_features`` numbers) returning an ``int``.
+* :func:`to_c` - C99 without headers or libm: ``int strategy(const double *obs)``.
+* :func:`to_uppaal` - a function to paste into a UPPAAL model's declarations:
+  ``int strategy(double x0, double x1, ...)`` (one ``double`` per observation
+  column; integer columns are checked with ``floor``).
+* :func:`to_dot` - a graphviz digraph (``true`` edge = low); :func:`write_png`
+  renders it with graphviz ``dot`` (``RuntimeError`` if ``dot`` is not installed).
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .decision_tree import DecisionTree
+
+__all__ = ["export", "to_json", "to_python", "to_c", "to_uppaal", "to_dot", "write_png", "NESTED_MAX_DEPTH",
+           "NESTED_MAX_SIZE"]
+
+NESTED_MAX_DEPTH = 90
+NESTED_MAX_SIZE = 20000
+
+
+def _style(tree: "DecisionTree", style: str) -> str:
+    if style not in ("auto", "nested", "table"):
+        raise ValueError(f"style must be 'auto', 'nested' or 'table', not {style!r}")
+    if style == "auto":
+        return "nested" if tree.depth <= NESTED_MAX_DEPTH and tree.size <= NESTED_MAX_SIZE else "table"
+    return style
+
+
+def _comment_safe(text: str) -> str:
+    return " ".join(str(text).replace("*/", "* /").split())
+
+
+def _header_lines(tree: "DecisionTree") -> list[str]:
+    lines = [f"Decision tree: {tree.size} nodes, {tree.n_leaves} leaves, depth {tree.depth}.",
+             "Observation layout:"]
+    for j, name in enumerate(tree.feature_names):
+        kind = " (integer)" if j < tree.integer_dims else ""
+        lines.append(f"  [{j}] {_comment_safe(name)}{kind}")
+    lines.append("Returns the action id, -1 for none.")
+    if tree.action_names is not None:
+        lines.append("Actions:")
+        lines += [f"  {a}: {_comment_safe(name)}" for a, name in enumerate(tree.action_names) if name is not None]
+    return lines
+
+
+def _emit_nested(tree: "DecisionTree", var: Callable[[int], str], num: Callable[[float], str],
+                 indent: str, depth0: int, c_like: bool) -> list[str]:
+    out: list[str] = []
+    feat, thr, left, right, act = tree.feature, tree.threshold, tree.left, tree.right, tree.action
+    # iterative: ("node", n, depth) or ("text", line)
+    stack: list[tuple] = [("node", 0, depth0)]
+    while stack:
+        item = stack.pop()
+        if item[0] == "text":
+            out.append(item[1])
+            continue
+        _, n, depth = item
+        pad = indent * depth
+        f = int(feat[n])
+        if f < 0:
+            out.append(f"{pad}return {int(act[n])};" if c_like else f"{pad}return {int(act[n])}")
+            continue
+        cond = f"{var(f)} <= {num(float(thr[n]))}"
+        if c_like:
+            out.append(f"{pad}if ({cond}) {{")
+            stack.append(("text", f"{pad}}}"))
+            stack.append(("node", int(right[n]), depth + 1))
+            stack.append(("text", f"{pad}}} else {{"))
+            stack.append(("node", int(left[n]), depth + 1))
+        else:
+            out.append(f"{pad}if {cond}:")
+            stack.append(("node", int(right[n]), depth + 1))
+            stack.append(("text", f"{pad}else:"))
+            stack.append(("node", int(left[n]), depth + 1))
+    return out
+
+
+def _wrap(values, per_line: int = 16) -> list[str]:
+    values = list(values)
+    return [", ".join(values[i:i + per_line]) for i in range(0, len(values), per_line)] or [""]
+
+
+# ---------------------------------------------------------------------------- JSON
+def to_json(tree: "DecisionTree") -> str:
+    """The :meth:`.DecisionTree.to_dict` document as JSON text."""
+    return json.dumps(tree.to_dict(), allow_nan=False) + "\n"
+
+
+# ---------------------------------------------------------------------------- Python
+def to_python(tree: "DecisionTree", function_name: str = "predict", style: str = "auto") -> str:
+    """Python source defining ``function_name(obs) -> int`` with no imports."""
+    style = _style(tree, style)
+    d = tree.n_features
+    lines = ['"""Generated by commonupproad.strategy.export.', ""]
+    lines += [s.replace('"""', "'''").replace("\\", "/") for s in _header_lines(tree)]
+    lines += ['"""', ""]
+    prefix = f"_{function_name.upper()}"
+    if style == "table":
+        for name, arr, fmt in (("FEATURE", tree.feature, str), ("THRESHOLD", tree.threshold, lambda v: repr(float(v))),
+                               ("LEFT", tree.left, str), ("RIGHT", tree.right, str), ("ACTION", tree.action, str)):
+            lines.append(f"{prefix}_{name} = (")
+            lines += [f"    {row}," for row in _wrap(fmt(v) for v in arr.tolist())]
+            lines.append(")")
+        lines.append("")
+    lines.append(f"def {function_name}(obs):")
+    lines.append(f'    """The action id for one observation of {d} numbers (-1: none)."""')
+    for j in range(tree.integer_dims):
+        lines.append(f"    if obs[{j}] % 1.0 != 0.0:")
+        lines.append("        return -1")
+    if style == "table":
+        lines += [
+            "    i = 0",
+            f"    while {prefix}_FEATURE[i] >= 0:",
+            f"        if obs[{prefix}_FEATURE[i]] <= {prefix}_THRESHOLD[i]:",
+            f"            i = {prefix}_LEFT[i]",
+            "        else:",
+            f"            i = {prefix}_RIGHT[i]",
+            f"    return {prefix}_ACTION[i]",
+        ]
+    else:
+        used = sorted({int(f) for f in tree.feature if f >= 0})
+        lines += [f"    x{j} = obs[{j}]" for j in used]
+        lines += _emit_nested(tree, lambda f: f"x{f}", lambda v: repr(v), "    ", 1, c_like=False)
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------- C
+def _c_integer_check(expr: str) -> str:
+    # finite non-integer -> -1; (long long) is only defined in range, and every
+    # double beyond 2^53 is an integer anyway; NaN fails the range test and is
+    # routed like +inf by the tree (never to a key cell), as in predict().
+    return f"    if ({expr} > -4.0e18 && {expr} < 4.0e18 && (double)(long long){expr} != {expr}) return -1;"
+
+
+def to_c(tree: "DecisionTree", function_name: str = "strategy", style: str = "auto") -> str:
+    """C99 source defining ``int function_name(const double *obs)``."""
+    style = _style(tree, style)
+    lines = ["/* Generated by commonupproad.strategy.export."]
+    lines += [f" * {s}" for s in _header_lines(tree)]
+    lines += [" */", ""]
+    n = tree.size
+    if style == "table":
+        for name, arr, ctype, fmt in (("feature", tree.feature, "int", str),
+                                      ("threshold", tree.threshold, "double", lambda v: repr(float(v))),
+                                      ("left", tree.left, "int", str), ("right", tree.right, "int", str),
+                                      ("action", tree.action, "int", str)):
+            lines.append(f"static const {ctype} {function_name}_{name}[{n}] = {{")
+            lines += [f"    {row}," for row in _wrap(fmt(v) for v in arr.tolist())]
+            lines.append("};")
+        lines.append("")
+    lines.append(f"int {function_name}(const double *obs)")
+    lines.append("{")
+    for j in range(tree.integer_dims):
+        lines.append(_c_integer_check(f"obs[{j}]"))
+    if style == "table":
+        lines += [
+            "    int i = 0;",
+            f"    while ({function_name}_feature[i] >= 0)",
+            f"        i = obs[{function_name}_feature[i]] <= {function_name}_threshold[i]"
+            f" ? {function_name}_left[i] : {function_name}_right[i];",
+            f"    return {function_name}_action[i];",
+        ]
+    else:
+        lines += _emit_nested(tree, lambda f: f"obs[{f}]", lambda v: repr(v), "    ", 1, c_like=True)
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------- UPPAAL
+def _uppaal_number(v: float) -> str:
+    # UPPAAL's lexer wants plain decimals: shortest round-trip digits, no exponent.
+    return np.format_float_positional(v, unique=True, trim="0")
+
+
+def to_uppaal(tree: "DecisionTree", function_name: str = "strategy", style: str = "auto") -> str:
+    """A UPPAAL declaration ``int function_name(double x0, ...)`` (plus constant tables for ``style="table"``)."""
+    style = _style(tree, style)
+    d = tree.n_features
+    lines = ["/* Generated by commonupproad.strategy.export: paste into the model's declarations."]
+    lines += [f" * {s}" for s in _header_lines(tree)]
+    lines += [" */"]
+    n = tree.size
+    params = ", ".join(f"double x{j}" for j in range(d))
+    if style == "table":
+        lines.append(f"const int {function_name}_N = {n};")
+        for name, arr, ctype, fmt in (("feature", tree.feature, f"int[-1,{max(d - 1, 0)}]", str),
+                                      ("threshold", tree.threshold, "double", _uppaal_number),
+                                      ("left", tree.left, f"int[-1,{n - 1}]", str),
+                                      ("right", tree.right, f"int[-1,{n - 1}]", str),
+                                      ("action", tree.action, f"int[-1,{max(int(tree.action.max()), 0)}]", str)):
+            lines.append(f"const {ctype} {function_name}_{name}[{n}] = {{")
+            body = _wrap(fmt(v) for v in arr.tolist())
+            lines += [f"    {row}" + ("," if i < len(body) - 1 else "") for i, row in enumerate(body)]
+            lines.append("};")
+    lines.append(f"int {function_name}({params})")
+    lines.append("{")
+    if style == "table":
+        lines.append(f"    double x[{max(d, 1)}];")
+        lines.append(f"    int[0,{n - 1}] i = 0;")
+        lines += [f"    x[{j}] = x{j};" for j in range(d)]
+    for j in range(tree.integer_dims):
+        lines.append(f"    if (floor(x{j}) != x{j}) return -1;")
+    if style == "table":
+        lines += [
+            f"    while ({function_name}_feature[i] >= 0) {{",
+            f"        if (x[{function_name}_feature[i]] <= {function_name}_threshold[i]) i = {function_name}_left[i];",
+            f"        else i = {function_name}_right[i];",
+            "    }",
+            f"    return {function_name}_action[i];",
+        ]
+    else:
+        lines += _emit_nested(tree, lambda f: f"x{f}", _uppaal_number, "    ", 1, c_like=True)
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------- DOT / PNG
+def _dot_label(text: str) -> str:
+    return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"').replace("\n", " ") + '"'
+
+
+def to_dot(tree: "DecisionTree", name: str = "strategy") -> str:
+    """A graphviz digraph: ellipses ``name <= bound``, boxes ``id: action``; edges ``true`` (low) / ``false``."""
+    lines = [f"digraph {_dot_label(name)} {{", '  node [fontname="Helvetica"];', '  edge [fontname="Helvetica"];']
+    for n in range(tree.size):
+        f = int(tree.feature[n])
+        if f >= 0:
+            label = f"{tree.feature_names[f]} <= {float(tree.threshold[n])!r}"
+            lines.append(f"  n{n} [shape=ellipse, label={_dot_label(label)}];")
+        else:
+            a = int(tree.action[n])
+            label = "-1: none" if a < 0 else str(a)
+            if a >= 0 and tree.action_names is not None and a < len(tree.action_names) and tree.action_names[a]:
+                label = f"{a}: {tree.action_names[a]}"
+            lines.append(f"  n{n} [shape=box, label={_dot_label(label)}];")
+    for n in range(tree.size):
+        if tree.feature[n] >= 0:
+            lines.append(f'  n{n} -> n{int(tree.left[n])} [label="true"];')
+            lines.append(f'  n{n} -> n{int(tree.right[n])} [label="false"];')
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def write_png(tree: "DecisionTree", path: str | Path) -> str:
+    """Render :func:`to_dot` to a PNG with graphviz ``dot``; ``RuntimeError`` if it is missing."""
+    dot = shutil.which("dot")
+    if dot is None:
+        raise RuntimeError("graphviz 'dot' is not installed; export 'dot' and render it elsewhere")
+    with tempfile.NamedTemporaryFile("w", suffix=".dot", delete=False) as handle:
+        handle.write(to_dot(tree))
+        source = handle.name
+    try:
+        subprocess.run([dot, "-Tpng", source, "-o", str(path)], check=True, capture_output=True, timeout=300)
+    finally:
+        Path(source).unlink(missing_ok=True)
+    return str(path)
+
+
+_TEXT = {"json": to_json, "python": to_python, "c": to_c, "uppaal": to_uppaal, "dot": to_dot}
+
+
+def export(tree: "DecisionTree", fmt: str, path: str | Path | None = None, **options) -> str:
+    """Dispatch on ``fmt`` (see :meth:`.DecisionTree.export`)."""
+    fmt = fmt.lower()
+    if fmt == "png":
+        if path is None:
+            raise ValueError("the png export needs a path")
+        return write_png(tree, path)
+    if fmt not in _TEXT:
+        raise ValueError(f"unknown export format {fmt!r}; expected one of {sorted([*_TEXT, 'png'])}")
+    text = _TEXT[fmt](tree, **options)
+    if path is not None:
+        Path(path).write_text(text, encoding="utf-8")
+    return text

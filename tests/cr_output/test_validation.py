@@ -53,3 +53,23 @@ def test_ks_goal_plan_is_a_valid_commonroad_solution(demo_dir):
     pp.initial_state.time_step = start.time_step
     report = validate(scenario, problems, make_solution(task, traj))
     assert report.valid, report.to_text()
+
+
+def test_without_triangle_the_obb_boundary_is_used(demo_dir, monkeypatch):
+    from commonupproad.commonroad import validation
+
+    monkeypatch.setattr(validation, "triangle_available", lambda: False)
+    task = load_task(demo_dir["overtake"])
+    report = _plan_and_validate(task, GameModel(task, DEMOS["overtake"].options()))
+    assert report.road_boundary_method == "obb_rectangles"
+    assert {c.name: c.verdict for c in report.checks}["road compliance"] == PASS
+    # and a plan that leaves the road is caught by the obb boundary too
+    from commonupproad.commonroad.trajectory import EgoTrajectory
+    import numpy as np
+
+    n = 11
+    states = np.column_stack([np.linspace(10, 20, n), np.linspace(0, 6, n), np.full(n, 0.5), np.full(n, 10.0)])
+    off = EgoTrajectory(np.arange(n), states, np.zeros(n), np.zeros(n), np.zeros(n))
+    scenario, problems = read_scenario(task.source)
+    bad = validation.validate(scenario, problems, make_solution(task, off))
+    assert {c.name: c.verdict for c in bad.checks}["road compliance"] == FAIL

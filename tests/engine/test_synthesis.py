@@ -16,11 +16,7 @@ from test_search import independent_check
 from toy_game import brute_reachable, brute_win, brute_winning_actions
 
 
-@pytest.mark.parametrize("opponents", ["replay", "nondeterministic"])
-def test_real_game_matches_brute_force(demo_dir, opponents):
-    task = load_task(demo_dir["tjunction"])
-    game = TimedGame.from_task(task, "thin", horizon=2, period_steps=8, opponents=opponents, max_opponents=1,
-                               inputs=((0.0, -1.0), (0.0, 0.0), (1.0, 1.0)))
+def assert_matches_brute_force(game):
     graph = explore(game)
     ref = brute_reachable(game)
     for t, layer in enumerate(graph.layers):
@@ -31,6 +27,14 @@ def test_real_game_matches_brute_force(demo_dir, opponents):
             for i, q in enumerate(graph.layers[t]):
                 assert res.win[t][i] == brute_win(game, q, t, mode)
                 assert list(np.flatnonzero(res.strategy.allowed[t][i])) == brute_winning_actions(game, q, t, mode)
+
+
+@pytest.mark.parametrize("opponents", ["replay", "nondeterministic"])
+def test_real_game_matches_brute_force(demo_dir, opponents):
+    task = load_task(demo_dir["tjunction"])
+    game = TimedGame.from_task(task, "thin", horizon=2, period_steps=8, opponents=opponents, max_opponents=1,
+                               inputs=((0.0, -1.0), (0.0, 0.0), (1.0, 1.0)))
+    assert_matches_brute_force(game)
 
 
 @pytest.mark.parametrize("opponents", ["replay", "nondeterministic"])
@@ -39,16 +43,7 @@ def test_one_step_periods_deduplicate_before_predicates(demo_dir, opponents):
     task = load_task(demo_dir["overtake"])
     game = TimedGame.from_task(task, "paper", horizon=3, opponents=opponents, max_opponents=1)
     assert game.k == 1
-    graph = explore(game)
-    ref = brute_reachable(game)
-    for t, layer in enumerate(graph.layers):
-        assert {row.tobytes() for row in layer} == set(ref[t])
-    for objective, mode in OBJECTIVES.items():
-        res = solve(graph, objective)
-        for t in range(game.horizon):
-            for i, q in enumerate(graph.layers[t]):
-                assert res.win[t][i] == brute_win(game, q, t, mode)
-                assert list(np.flatnonzero(res.strategy.allowed[t][i])) == brute_winning_actions(game, q, t, mode)
+    assert_matches_brute_force(game)
 
 
 @pytest.mark.parametrize("name", sorted(DEMOS))

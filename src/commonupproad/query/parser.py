@@ -287,37 +287,25 @@ class _Parser:
             return A.Unary("!", self.negation())
         return self.equality()
 
-    def equality(self) -> A.Expr:
-        left = self.relation()
-        while self.at("==", "!="):
+    def _left_assoc(self, operand, ops: tuple[str, ...]) -> A.Expr:
+        left = operand()
+        while self.at(*ops):
             op = self.tok.text
             self.i += 1
-            left = A.Binary(op, left, self.relation())
+            left = A.Binary(op, left, operand())
         return left
+
+    def equality(self) -> A.Expr:
+        return self._left_assoc(self.relation, ("==", "!="))
 
     def relation(self) -> A.Expr:
-        left = self.additive()
-        while self.at("<", "<=", ">", ">="):
-            op = self.tok.text
-            self.i += 1
-            left = A.Binary(op, left, self.additive())
-        return left
+        return self._left_assoc(self.additive, ("<", "<=", ">", ">="))
 
     def additive(self) -> A.Expr:
-        left = self.multiplicative()
-        while self.at("+", "-"):
-            op = self.tok.text
-            self.i += 1
-            left = A.Binary(op, left, self.multiplicative())
-        return left
+        return self._left_assoc(self.multiplicative, ("+", "-"))
 
     def multiplicative(self) -> A.Expr:
-        left = self.unary()
-        while self.at("*", "/", "%"):
-            op = self.tok.text
-            self.i += 1
-            left = A.Binary(op, left, self.unary())
-        return left
+        return self._left_assoc(self.unary, ("*", "/", "%"))
 
     def unary(self) -> A.Expr:
         if self.at("!", "-", "+"):

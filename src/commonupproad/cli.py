@@ -86,13 +86,14 @@ def info(scenario: Path, as_json: bool) -> None:
 @click.option("--time-limit", type=float, default=300.0, show_default=True, help="Max solving time (s).")
 @click.option("--no-gif", is_flag=True, help="Do not render plan.gif.")
 @click.option("--no-validate", is_flag=True, help="Skip the drivability checker's validation of the solution.")
+@click.option("--no-plots", is_flag=True, help="Skip overview.png, profile.png, heatmap.png and fan.gif.")
 @click.option("--json", "as_json", is_flag=True, help="Print the JSON report to stdout.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Path,
          planning_problem: Optional[int], engine: str, preset: Optional[str], horizon: Optional[int],
          period_steps: Optional[int], margin: Optional[float], collision: Optional[str], opponents: Optional[str],
          accelerations: Optional[str], yaw_rates: Optional[str], steering_rates: Optional[str], state_budget: int,
-         time_limit: float, no_gif: bool, no_validate: bool, as_json: bool, quiet: bool) -> int:
+         time_limit: float, no_gif: bool, no_validate: bool, no_plots: bool, as_json: bool, quiet: bool) -> int:
     """Find a safe plan on SCENARIO (or --demo) and write it back as CommonRoad files and a GIF."""
     from .engine.explore import Limits
     from .engine.search import SearchLimits
@@ -138,7 +139,7 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
     if demo:  # options are valid: only now write anything
         scenario = write_demo(name, prepare_output_dir(out))
     report = run_plan(scenario, out, planning_problem, options, limits, gif=not no_gif, engine=engine,
-                      validate=not no_validate)
+                      validate=not no_validate, plots=not no_plots)
     click.echo(report.to_json() if as_json else report.to_text())
     return report.exit_code
 

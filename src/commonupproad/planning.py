@@ -24,6 +24,18 @@ SCENARIO_FILE = "scenario_with_plan.xml"
 SOLUTION_FILE = "solution.xml"
 GIF_FILE = "plan.gif"
 REPORT_FILE = "report.json"
+REPORT_MD_FILE = "report.md"
+OVERVIEW_FILE = "overview.png"
+PROFILE_FILE = "profile.png"
+HEATMAP_FILE = "heatmap.png"
+FAN_FILE = "fan.gif"
+MODEL_FILE = "model.xml"
+QUERY_FILE = "model.q"
+FAN_RUNS = 8
+MP4_FILE = "plan.mp4"
+STRATEGY_FILE = "strategy_safe.json"
+#: the permissive safe strategy is written as a tree up to this many explored states
+STRATEGY_MAX_STATES = 300_000
 
 ENGINES = ("synthesis", "dfs")
 
@@ -126,6 +138,7 @@ def run_plan(
     gif: bool = True,
     engine: str = "synthesis",
     validate: bool = True,
+    plots: bool = True,
 ) -> PlanReport:
     """Plan on one CommonRoad scenario and write the results into ``out``.
 
@@ -199,11 +212,23 @@ def run_plan(
             from .commonroad.animation import animate_plan
 
             t_gif = time.perf_counter()
-            animate_plan(scenario, problems, traj.time_steps, out / GIF_FILE, ego_id, traj.states)
+            animate_plan(scenario, problems, traj.time_steps, out / GIF_FILE, ego_id, traj.states,
+                         mp4_path=out / MP4_FILE)
             outputs["gif"] = str(out / GIF_FILE)
+            if (out / MP4_FILE).exists():
+                outputs["mp4"] = str(out / MP4_FILE)
             seconds["gif"] = time.perf_counter() - t_gif
+        if plots:
+            t_plots = time.perf_counter()
+            outputs.update(_pictures(scenario_path, task, traj, out, syn if engine == "synthesis" else None, gif))
+            seconds["plots"] = time.perf_counter() - t_plots
+    if engine == "synthesis":
+        notes += _export_model(game, out, outputs)
+        if syn.strategy is not None:
+            notes += _write_strategy(syn, out, outputs)
     seconds["total"] = time.perf_counter() - t_start
     outputs["report"] = str(out / REPORT_FILE)
+    outputs["report_md"] = str(out / REPORT_MD_FILE)
     report = PlanReport(
         scenario=str(scenario_path),
         scenario_id=task.scenario_id,
@@ -224,7 +249,58 @@ def run_plan(
         validation=validation,
     )
     (out / REPORT_FILE).write_text(report.to_json() + "\n")
+    from .commonroad.report_md import write_report_md
+
+    images = {k: Path(v).name for k, v in outputs.items() if v.endswith((".png", ".gif"))}
+    write_report_md(report, out / REPORT_MD_FILE, images)
     return report
+
+
+def _pictures(scenario_path, task, traj, out: Path, syn, gif: bool) -> dict[str, str]:
+    """overview.png, profile.png and, for synthesis, the safe strategy's heatmap and a fan of its runs."""
+    from .commonroad.plots import heatmap_png, overview_png, profile_png
+
+    scenario, problems = read_scenario(scenario_path)
+    size = (task.ego.vehicle.length, task.ego.vehicle.width)
+    outputs = {}
+    fan = None
+    if syn is not None and syn.strategy is not None:
+        from .commonroad.fan import fan_gif, fan_trajectories, sample_fan
+
+        fan = fan_trajectories(syn.graph.game, sample_fan(syn.graph.game, syn.graph, syn.strategy, FAN_RUNS))
+        t_mid = max(1, len(syn.graph.succ) // 2)
+        outputs["heatmap"] = str(heatmap_png(syn.graph.game, syn.graph, syn.strategy, t_mid, out / HEATMAP_FILE,
+                                             scenario=scenario, problems=problems))
+        if gif:
+            outputs["fan"] = str(fan_gif(scenario, problems, fan, out / FAN_FILE, vehicle_size=size))
+    outputs["overview"] = str(overview_png(scenario, problems, traj, out / OVERVIEW_FILE, fan=fan,
+                                           vehicle_size=size))
+    outputs["profile"] = str(profile_png(traj, out / PROFILE_FILE, task.dt))
+    return outputs
+
+
+def _write_strategy(syn, out: Path, outputs: dict) -> list[str]:
+    """The permissive safe strategy as an exact set-valued decision tree (strategy_safe.json)."""
+    if syn.stats.states > STRATEGY_MAX_STATES:
+        return [f"strategy file skipped: {syn.stats.states} states exceed {STRATEGY_MAX_STATES}"]
+    from .strategy.permissive import PermissiveTree
+
+    PermissiveTree.from_strategy(syn.strategy, syn.graph.game).save(out / STRATEGY_FILE)
+    outputs["strategy"] = str(out / STRATEGY_FILE)
+    return []
+
+
+def _export_model(game, out: Path, outputs: dict) -> list[str]:
+    """model.xml and model.q (UPPAAL 5) when the game can be exported, else a note saying why not."""
+    from .uppaal.export import export_uppaal
+
+    try:
+        export_uppaal(game, out / MODEL_FILE, out / QUERY_FILE)
+    except InputError as exc:
+        return [f"no UPPAAL model written: {exc}"]
+    outputs["model"] = str(out / MODEL_FILE)
+    outputs["queries"] = str(out / QUERY_FILE)
+    return []
 
 
 def _verdict_notes(verdict: str, stats: dict) -> tuple[str, ...]:

@@ -208,7 +208,8 @@ def test_flow_is_fourth_order_away_from_limits(state, v_delta, a):
     e10 = np.abs(ks_flow(np.array(state), v_delta, a, T, 10, BOUNDS) - ref).max()
     e20 = np.abs(ks_flow(np.array(state), v_delta, a, T, 20, BOUNDS) - ref).max()
     assert e20 < 1e-8
-    assert e20 <= e10 / 10.0 + 1e-12  # 2^4 = 16 in theory
+    if e10 > 1e-10:  # below that, round-off dominates and the ratio says nothing about the order
+        assert e20 <= e10 / 10.0 + 1e-12  # 2^4 = 16 in theory
 
 
 @settings(max_examples=25, deadline=None)

@@ -89,8 +89,13 @@ def animate_plan(
     ego_id: Optional[int] = None,
     ego_path: Optional[np.ndarray] = None,
     every: int = 1,
+    mp4_path: Optional[str | Path] = None,
 ) -> Path:
-    """Write ``path`` as a GIF of the scenario at ``time_steps[::every]``."""
+    """Write ``path`` as a GIF of the scenario at ``time_steps[::every]`` (and ``mp4_path`` if ffmpeg exists)."""
     steps = list(time_steps)[::every]
     frames = render_frames(scenario, problems, steps, ego_id, ego_path)
+    if mp4_path is not None:
+        from .plots import write_mp4
+
+        write_mp4(frames, mp4_path, 1.0 / (scenario.dt * every))
     return write_gif(frames, path, scenario.dt * every)

@@ -1,0 +1,324 @@
+"""Static figures of a plan: overview, speed/steering profile, strategy heatmap; optional MP4.
+
+All figures use matplotlib's Agg backend and commonroad-io's MPRenderer for
+the road, like :mod:`commonupproad.commonroad.animation`.  MP4 needs an
+encoder (``imageio-ffmpeg`` or an ``ffmpeg`` executable); without one
+:func:`write_mp4` returns ``None`` instead of failing.
+"""
+from __future__ import annotations
+
+import importlib.util
+import shutil
+import subprocess
+from pathlib import Path
+from typing import Optional, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Polygon as MplPolygon  # noqa: E402
+
+from .animation import EGO_COLOR  # noqa: E402
+from .trajectory import EgoTrajectory  # noqa: E402
+
+OBSTACLE_PATH_COLOR = "#1d4ed8"
+GHOST_COLOR = "#f97316"
+
+
+# ---------------------------------------------------------------- helpers
+def _limits(points: Sequence[np.ndarray], margin: float = 15.0) -> Optional[list[float]]:
+    pts = [np.asarray(p, dtype=float).reshape(-1, 2) for p in points if p is not None and len(p)]
+    if not pts:
+        return None
+    xy = np.concatenate(pts)
+    lo, hi = xy.min(axis=0) - margin, xy.max(axis=0) + margin
+    return [float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])]
+
+
+def _figsize(limits: Optional[list[float]], width: float = 10.0) -> tuple[float, float]:
+    if limits is None:
+        return (width, 6.0)
+    aspect = (limits[3] - limits[2]) / max(limits[1] - limits[0], 1e-6)
+    return (width, float(np.clip(width * aspect + 0.8, 3.0, 10.0)))
+
+
+def _renderer(ax, limits):
+    from commonroad.visualization.mp_renderer import MPRenderer
+
+    rnd = MPRenderer(ax=ax, plot_limits=limits)
+    rnd.draw_params.axis_visible = False
+    rnd.draw_params.dynamic_obstacle.draw_icon = False
+    rnd.draw_params.dynamic_obstacle.show_label = False
+    return rnd
+
+
+def _draw_scene(rnd, scenario, problems, time_step: int, exclude_ids=frozenset()) -> None:
+    """Road, planning problems and obstacles at ``time_step`` into the renderer's buffer, then render."""
+    rnd.draw_params.time_begin = int(time_step)
+    scenario.lanelet_network.draw(rnd)
+    if problems is not None:
+        problems.draw(rnd)
+    for obs in scenario.obstacles:
+        if obs.obstacle_id not in exclude_ids:
+            obs.draw(rnd)
+    rnd.render()
+
+
+def _shape_center(shape) -> tuple[float, float]:
+    center = getattr(shape, "center", None)
+    if center is not None:
+        return float(center[0]), float(center[1])
+    shp = getattr(shape, "shapely_object", None)
+    if shp is not None:
+        c = shp.centroid
+        return float(c.x), float(c.y)
+    shapes = getattr(shape, "shapes", None)
+    if shapes:
+        cs = np.array([_shape_center(s) for s in shapes])
+        return float(cs[:, 0].mean()), float(cs[:, 1].mean())
+    raise ValueError(f"cannot locate the centre of {shape!r}")
+
+
+def obstacle_paths(scenario, exclude_ids=frozenset()) -> dict[int, np.ndarray]:
+    """Each dynamic obstacle's predicted centre path (K, 2): initial position, then its occupancies."""
+    paths: dict[int, np.ndarray] = {}
+    for obs in scenario.dynamic_obstacles:
+        if obs.obstacle_id in exclude_ids:
+            continue
+        pts = [tuple(float(c) for c in obs.initial_state.position)]
+        pred = obs.prediction
+        occupancies = getattr(pred, "occupancy_set", None) or []
+        for occ in sorted(occupancies, key=lambda o: o.time_step):
+            try:
+                pts.append(_shape_center(occ.shape))
+            except ValueError:
+                continue
+        paths[obs.obstacle_id] = np.array(pts, dtype=float)
+    return paths
+
+
+def ego_rectangle_vertices(x: float, y: float, theta: float, length: float, width: float) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    hl, hw = 0.5 * length, 0.5 * width
+    local = np.array([[-hl, -hw], [hl, -hw], [hl, hw], [-hl, hw]])
+    return local @ np.array([[c, -s], [s, c]]).T + np.array([x, y])
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+# ---------------------------------------------------------------- overview
+def overview_png(
+    scenario,
+    problems,
+    traj: EgoTrajectory,
+    path: str | Path,
+    fan: Optional[Sequence[EgoTrajectory]] = None,
+    ghost_every: int = 8,
+    vehicle_size: tuple[float, float] = (4.508, 1.61),
+    dpi: int = 100,
+    exclude_ids=frozenset(),
+) -> Path:
+    """Road at the initial time step, goal region, obstacles' predicted paths, the ego path and optional ghosts.
+
+    ``fan``: further ego trajectories drawn as thin translucent paths with a
+    translucent ghost rectangle every ``ghost_every`` time steps.
+    ``exclude_ids``: obstacles not to draw (e.g. the ego when it was added to the scenario).
+    """
+    fan = list(fan or [])
+    opaths = obstacle_paths(scenario, exclude_ids)
+    limits = _limits([traj.states[:, :2]] + [g.states[:, :2] for g in fan])
+    fig, ax = plt.subplots(figsize=_figsize(limits), dpi=dpi)
+    fig.subplots_adjust(left=0.01, right=0.99, bottom=0.02, top=0.93)
+    try:
+        rnd = _renderer(ax, limits)
+        _draw_scene(rnd, scenario, problems, int(traj.time_steps[0]), exclude_ids)
+        length, width = vehicle_size
+        for oid, p in opaths.items():
+            ax.plot(p[:, 0], p[:, 1], color=OBSTACLE_PATH_COLOR, lw=1.2, ls="-", alpha=0.8, zorder=80,
+                    label="obstacle prediction" if oid == next(iter(opaths)) else None)
+            ax.plot(p[0, 0], p[0, 1], "o", color=OBSTACLE_PATH_COLOR, ms=5, zorder=81)
+            ax.annotate(str(oid), (p[0, 0], p[0, 1]), textcoords="offset points", xytext=(4, 4), fontsize=7,
+                        color=OBSTACLE_PATH_COLOR, zorder=82)
+        for j, g in enumerate(fan):
+            ax.plot(g.states[:, 0], g.states[:, 1], color=GHOST_COLOR, lw=0.7, alpha=0.45, zorder=84,
+                    label="sampled runs" if j == 0 else None)
+            for s in g.states[::max(1, ghost_every)]:
+                ax.add_patch(MplPolygon(ego_rectangle_vertices(s[0], s[1], s[2], length, width), closed=True,
+                                        facecolor=GHOST_COLOR, edgecolor=GHOST_COLOR, alpha=0.12, lw=0.5,
+                                        zorder=83))
+        xy = traj.states
+        ax.plot(xy[:, 0], xy[:, 1], color=EGO_COLOR, lw=1.8, zorder=90, label="ego plan")
+        ax.plot(xy[:, 0], xy[:, 1], ".", color=EGO_COLOR, ms=3, zorder=91)
+        for s in xy[::max(1, ghost_every)]:
+            ax.add_patch(MplPolygon(ego_rectangle_vertices(s[0], s[1], s[2], length, width), closed=True,
+                                    facecolor="none", edgecolor=EGO_COLOR, lw=0.8, zorder=92))
+        ax.plot(xy[0, 0], xy[0, 1], "o", color=EGO_COLOR, ms=6, zorder=93)
+        if traj.goal_time_step is not None:
+            gi = int(np.searchsorted(traj.time_steps, traj.goal_time_step))
+            ax.plot(xy[gi, 0], xy[gi, 1], "*", color="#facc15", mec="k", ms=12, zorder=94, label="goal reached")
+        if limits is not None:
+            ax.set_xlim(limits[0], limits[1])
+            ax.set_ylim(limits[2], limits[3])
+        ax.set_aspect("equal")
+        ax.set_axis_off()
+        ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+        ts0, ts1 = int(traj.time_steps[0]), int(traj.time_steps[-1])
+        ax.set_title(f"{scenario.scenario_id}   time steps {ts0}..{ts1}"
+                     + (f"   goal at {traj.goal_time_step}" if traj.goal_time_step is not None else ""), fontsize=9)
+        return _save(fig, path)
+    finally:
+        plt.close(fig)
+
+
+# ---------------------------------------------------------------- profile
+def profile_png(traj: EgoTrajectory, path: str | Path, dt: float, dpi: int = 100) -> Path:
+    """Speed (m/s) and steering angle (rad) against time (s), two stacked axes."""
+    t = np.asarray(traj.time_steps, dtype=float) * dt
+    fig, (ax_v, ax_d) = plt.subplots(2, 1, figsize=(8, 5), dpi=dpi, sharex=True)
+    try:
+        ax_v.plot(t, traj.states[:, 3], color=EGO_COLOR, lw=1.5)
+        ax_v.set_ylabel("speed [m/s]")
+        ax_v.grid(alpha=0.3)
+        ax_d.plot(t, traj.steering_angles, color="#0f766e", lw=1.5)
+        ax_d.set_ylabel("steering angle [rad]")
+        ax_d.set_xlabel("time [s]")
+        ax_d.grid(alpha=0.3)
+        if traj.goal_time_step is not None:
+            for ax in (ax_v, ax_d):
+                ax.axvline(traj.goal_time_step * dt, color="#ca8a04", ls="--", lw=1, label="goal reached")
+            ax_v.legend(fontsize=8)
+        ax_v.set_title("ego speed and steering angle", fontsize=10)
+        fig.tight_layout()
+        return _save(fig, path)
+    finally:
+        plt.close(fig)
+
+
+# ---------------------------------------------------------------- heatmap
+def heatmap_data(game, graph, strategy, t: int, resolution: Optional[float] = None) -> dict:
+    """Allowed-action counts of the explored states of layer ``t``, aggregated over (x, y) by max.
+
+    Returns ``state_xy`` (N, 2) and ``state_counts`` (N,) per state of the
+    layer, ``xy`` (K, 2) / ``counts`` (K,) per distinct position (or per bin
+    centre of a ``resolution`` m grid when given), ``inverse`` (N,) mapping
+    each state to its cell, and ``allowed_sets`` (K,) bitmasks of the union
+    of allowed actions per cell.
+    """
+    states = graph.layers[t]
+    x, y, _, _ = game.dynamics.pose(game.ego_real(states))
+    state_xy = np.column_stack([np.ravel(x), np.ravel(y)]).astype(float)
+    n_actions = game.n_actions
+    if t < len(strategy.allowed) and len(strategy.allowed[t]) == len(states):
+        allowed = np.asarray(strategy.allowed[t], dtype=bool)
+    else:  # the horizon layer: no decisions left
+        allowed = np.zeros((len(states), n_actions), dtype=bool)
+    state_counts = allowed.sum(axis=1).astype(int)
+    bits = (allowed.astype(np.int64) << np.arange(allowed.shape[1], dtype=np.int64)).sum(axis=1)
+    if resolution:
+        keys = np.floor(state_xy / float(resolution)).astype(np.int64)
+    else:
+        keys = np.round(state_xy, 6)
+    if len(keys):
+        uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+        inverse = np.ravel(inverse)
+    else:
+        uniq, inverse = np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+    counts = np.zeros(len(uniq), dtype=int)
+    np.maximum.at(counts, inverse, state_counts)
+    sets = np.zeros(len(uniq), dtype=np.int64)
+    np.bitwise_or.at(sets, inverse, bits)
+    xy = (uniq + 0.5) * float(resolution) if resolution else uniq.astype(float)
+    return {"t": t, "time_step": game.time_step(t), "state_xy": state_xy, "state_counts": state_counts,
+            "xy": xy, "counts": counts, "inverse": inverse, "allowed_sets": sets, "n_actions": n_actions,
+            "resolution": resolution}
+
+
+def heatmap_png(game, graph, strategy, t: int, path: str | Path, resolution: Optional[float] = None,
+                scenario=None, problems=None, dpi: int = 100) -> Path:
+    """The strategy's number of allowed actions over (x, y) at layer ``t``, over the road.
+
+    ``scenario``/``problems`` default to reading ``game.task.source``.
+    """
+    data = heatmap_data(game, graph, strategy, t, resolution)
+    if scenario is None:
+        from ..scenario.loader import read_scenario
+
+        scenario, problems = read_scenario(game.task.source)
+    limits = _limits([data["state_xy"]], margin=10.0)
+    fig, ax = plt.subplots(figsize=_figsize(limits), dpi=dpi)
+    fig.subplots_adjust(left=0.01, right=0.9, bottom=0.02, top=0.93)
+    try:
+        rnd = _renderer(ax, limits)
+        _draw_scene(rnd, scenario, problems, data["time_step"], exclude_ids=frozenset())
+        cmap = plt.get_cmap("viridis", data["n_actions"] + 1)
+        if resolution:
+            r = float(resolution)
+            for (cx, cy), c in zip(data["xy"], data["counts"]):
+                ax.add_patch(plt.Rectangle((cx - r / 2, cy - r / 2), r, r, facecolor=cmap(c / data["n_actions"]),
+                                           edgecolor="none", alpha=0.8, zorder=95))
+            sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(-0.5, data["n_actions"] + 0.5))
+        else:
+            sm = ax.scatter(data["xy"][:, 0], data["xy"][:, 1], c=data["counts"], cmap=cmap,
+                            vmin=-0.5, vmax=data["n_actions"] + 0.5, s=14, edgecolors="k", linewidths=0.2,
+                            zorder=95)
+        cax = fig.add_axes([0.91, 0.1, 0.02, 0.8])
+        cb = fig.colorbar(sm, cax=cax, ticks=range(data["n_actions"] + 1))
+        cb.set_label("allowed actions (max over states at the position)", fontsize=8)
+        if limits is not None:
+            ax.set_xlim(limits[0], limits[1])
+            ax.set_ylim(limits[2], limits[3])
+        ax.set_aspect("equal")
+        ax.set_axis_off()
+        ax.set_title(f"strategy '{strategy.name}' at layer t = {t} (time step {data['time_step']}): "
+                     f"{len(data['state_xy'])} states, {len(data['xy'])} "
+                     + ("cells" if resolution else "positions"), fontsize=9)
+        return _save(fig, path)
+    finally:
+        plt.close(fig)
+
+
+# ---------------------------------------------------------------- video
+def mp4_encoder() -> Optional[str]:
+    """'imageio-ffmpeg', 'ffmpeg' (an executable on PATH) or None."""
+    if importlib.util.find_spec("imageio_ffmpeg") is not None:
+        return "imageio-ffmpeg"
+    if shutil.which("ffmpeg"):
+        return "ffmpeg"
+    return None
+
+
+def _even(frames: np.ndarray) -> np.ndarray:
+    h, w = frames.shape[1:3]
+    return np.pad(frames, ((0, 0), (0, h % 2), (0, w % 2), (0, 0)), mode="edge")
+
+
+def write_mp4(frames: Sequence[np.ndarray], path: str | Path, fps: float) -> Optional[Path]:
+    """Write ``frames`` (RGB uint8) as H.264 MP4; None when no encoder is available or encoding fails."""
+    encoder = mp4_encoder()
+    if encoder is None or not len(frames):
+        return None
+    path = Path(path)
+    try:
+        stack = _even(np.stack([np.asarray(f)[..., :3] for f in frames]).astype(np.uint8))
+        if encoder == "imageio-ffmpeg":
+            import imageio.v2 as iio2
+
+            iio2.mimwrite(path, list(stack), format="FFMPEG", fps=fps, codec="libx264", pixelformat="yuv420p",
+                          macro_block_size=1)
+        else:
+            n, h, w, _ = stack.shape
+            cmd = [shutil.which("ffmpeg"), "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+                   "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-", "-pix_fmt", "yuv420p", "-vcodec", "libx264",
+                   str(path)]
+            subprocess.run(cmd, input=stack.tobytes(), check=True, capture_output=True, timeout=300)
+    except Exception:  # never fail on video
+        return None
+    return path if path.exists() and path.stat().st_size > 0 else None

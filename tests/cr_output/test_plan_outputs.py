@@ -1,0 +1,62 @@
+"""Everything `plan` writes into --out, on the demo: files, pictures, strategy tree, report.md, UPPAAL model."""
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from commonupproad.planning import run_plan
+from commonupproad.scenario.demos import DEMOS
+from commonupproad.strategy.permissive import PermissiveTree
+from commonupproad.uppaal.check import check_model
+
+
+@pytest.fixture(scope="module")
+def planned(demo_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("plan")
+    report = run_plan(demo_dir["overtake"], out, options=DEMOS["overtake"].options(), gif=False)
+    return report, out
+
+
+def test_outputs_exist(planned):
+    report, out = planned
+    for name in ("scenario", "solution", "overview", "profile", "heatmap", "strategy", "report", "report_md"):
+        assert name in report.outputs, name
+    for name in ("overview.png", "profile.png", "heatmap.png"):
+        with Image.open(out / name) as im:
+            assert im.size[0] > 200 and np.asarray(im).std() > 0
+    data = json.loads((out / "report.json").read_text())
+    assert data["validation"]["checks"][0]["name"] == "collision"
+    assert any("UPPAAL model" in n for n in data["notes"])  # the thin preset cannot be exported yet: said so
+
+
+def test_report_md(planned):
+    report, out = planned
+    md = (out / "report.md").read_text()
+    assert report.verdict in md and "kinematic feasibility" in md and "overview.png" in md
+
+
+def test_strategy_file_is_the_permissive_safe_strategy(planned, demo_dir):
+    report, out = planned
+    tree = PermissiveTree.load(out / "strategy_safe.json")
+    assert tree.size > 1
+    from commonupproad.engine import synthesize
+    from commonupproad.game import GameModel
+    from commonupproad.scenario import load_task
+
+    game = GameModel(load_task(demo_dir["overtake"]), DEMOS["overtake"].options())
+    plan = synthesize(game)
+    for t in range(game.horizon):
+        obs = np.column_stack([np.full(len(plan.graph.layers[t]), t), plan.graph.layers[t]])
+        assert np.array_equal(tree.allowed_actions(obs), plan.strategy.allowed[t])
+
+
+def test_paper_preset_writes_a_checked_uppaal_model(demo_dir, tmp_path):
+    from commonupproad.game.options import preset
+    from commonupproad.query import parse_query_file
+
+    report = run_plan(demo_dir["overtake"], tmp_path, options=preset("paper", horizon=8), gif=False, plots=False,
+                      validate=False)
+    assert "model" in report.outputs and "queries" in report.outputs
+    assert check_model(tmp_path / "model.xml").ok
+    assert len(parse_query_file((tmp_path / "model.q").read_text()).queries) == 6

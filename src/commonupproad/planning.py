@@ -34,8 +34,9 @@ QUERY_FILE = "model.q"
 FAN_RUNS = 8
 MP4_FILE = "plan.mp4"
 STRATEGY_FILE = "strategy_safe.json"
-#: the permissive safe strategy is written as a tree up to this many explored states
-STRATEGY_MAX_STATES = 300_000
+STRATEGY_TABLE_FILE = "strategy_safe.npz"
+#: the permissive safe strategy is also written as a tree up to this many explored states
+STRATEGY_MAX_STATES = 100_000
 
 ENGINES = ("synthesis", "dfs")
 
@@ -72,7 +73,9 @@ class PlanReport:
         return EXIT_NO_PLAN if self.verdict == NO_SAFE_PLAN else EXIT_INCONCLUSIVE
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        d["times"] = d["seconds"]  # the report's timings under their documented name
+        return d
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2)
@@ -272,7 +275,7 @@ def _pictures(scenario_path, task, traj, out: Path, syn, gif: bool) -> dict[str,
         outputs["heatmap"] = str(heatmap_png(syn.graph.game, syn.graph, syn.strategy, t_mid, out / HEATMAP_FILE,
                                              scenario=scenario, problems=problems))
         if gif:
-            outputs["fan"] = str(fan_gif(scenario, problems, fan, out / FAN_FILE, vehicle_size=size))
+            outputs["fan"] = str(fan_gif(scenario, problems, fan, out / FAN_FILE, every=2, vehicle_size=size))
     outputs["overview"] = str(overview_png(scenario, problems, traj, out / OVERVIEW_FILE, fan=fan,
                                            vehicle_size=size))
     outputs["profile"] = str(profile_png(traj, out / PROFILE_FILE, task.dt))
@@ -280,12 +283,21 @@ def _pictures(scenario_path, task, traj, out: Path, syn, gif: bool) -> dict[str,
 
 
 def _write_strategy(syn, out: Path, outputs: dict) -> list[str]:
-    """The permissive safe strategy as an exact set-valued decision tree (strategy_safe.json)."""
+    """The permissive safe strategy: always as an exact table (strategy_safe.npz: per layer the fixed-point
+    states and their allowed actions), and as a set-valued decision tree (strategy_safe.json) when small."""
+    import numpy as np
+
+    s = syn.strategy
+    tables = {f"states_{t}": layer for t, layer in enumerate(s.layers[: len(s.allowed)])}
+    tables.update({f"allowed_{t}": mask for t, mask in enumerate(s.allowed)})
+    np.savez_compressed(out / STRATEGY_TABLE_FILE, action_names=np.array(s.action_names),
+                        state_labels=np.array(syn.graph.game.state_labels), **tables)
+    outputs["strategy_table"] = str(out / STRATEGY_TABLE_FILE)
     if syn.stats.states > STRATEGY_MAX_STATES:
-        return [f"strategy file skipped: {syn.stats.states} states exceed {STRATEGY_MAX_STATES}"]
+        return [f"strategy tree skipped: {syn.stats.states} states exceed {STRATEGY_MAX_STATES} (the table is written)"]
     from .strategy.permissive import PermissiveTree
 
-    PermissiveTree.from_strategy(syn.strategy, syn.graph.game).save(out / STRATEGY_FILE)
+    PermissiveTree.from_strategy(s, syn.graph.game).save(out / STRATEGY_FILE)
     outputs["strategy"] = str(out / STRATEGY_FILE)
     return []
 

@@ -20,7 +20,7 @@ def planned(demo_dir, tmp_path_factory):
 
 def test_outputs_exist(planned):
     report, out = planned
-    for name in ("scenario", "solution", "overview", "profile", "heatmap", "strategy", "report", "report_md"):
+    for name in ("scenario", "solution", "overview", "profile", "heatmap", "strategy_table", "report", "report_md"):
         assert name in report.outputs, name
     for name in ("overview.png", "profile.png", "heatmap.png"):
         with Image.open(out / name) as im:
@@ -36,19 +36,23 @@ def test_report_md(planned):
     assert report.verdict in md and "kinematic feasibility" in md and "overview.png" in md
 
 
-def test_strategy_file_is_the_permissive_safe_strategy(planned, demo_dir):
-    report, out = planned
-    tree = PermissiveTree.load(out / "strategy_safe.json")
-    assert tree.size > 1
+def test_strategy_files_are_the_permissive_safe_strategy(planned, demo_dir, tmp_path):
     from commonupproad.engine import synthesize
     from commonupproad.game import GameModel
     from commonupproad.scenario import load_task
 
+    report, out = planned
     game = GameModel(load_task(demo_dir["overtake"]), DEMOS["overtake"].options())
     plan = synthesize(game)
+    table = np.load(out / "strategy_safe.npz")
     for t in range(game.horizon):
-        obs = np.column_stack([np.full(len(plan.graph.layers[t]), t), plan.graph.layers[t]])
-        assert np.array_equal(tree.allowed_actions(obs), plan.strategy.allowed[t])
+        assert np.array_equal(table[f"states_{t}"], plan.graph.layers[t])
+        assert np.array_equal(table[f"allowed_{t}"], plan.strategy.allowed[t])
+    # a smaller game also gets the tree
+    small = run_plan(demo_dir["overtake"], tmp_path, options=DEMOS["overtake"].options().with_(horizon=4),
+                     gif=False, validate=False)
+    tree = PermissiveTree.load(tmp_path / "strategy_safe.json")
+    assert "strategy" in small.outputs and tree.size > 1
 
 
 def test_paper_preset_writes_a_checked_uppaal_model(demo_dir, tmp_path):
@@ -60,3 +64,14 @@ def test_paper_preset_writes_a_checked_uppaal_model(demo_dir, tmp_path):
     assert "model" in report.outputs and "queries" in report.outputs
     assert check_model(tmp_path / "model.xml").ok
     assert len(parse_query_file((tmp_path / "model.q").read_text()).queries) == 6
+
+
+def test_report_json_fields(planned):
+    report, out = planned
+    data = json.loads((out / "report.json").read_text())
+    assert data["verdict"] == report.verdict and isinstance(data["times"], dict) and "total" in data["times"]
+    v = data["validation"]
+    for key in ("collision_free", "road_compliant", "feasible", "goal_reached"):
+        assert isinstance(v[key], bool)
+    assert v["collision_free"] and v["road_compliant"] and v["goal_reached"] and v["feasible"]  # KS demo: valid
+    assert v["valid"]

@@ -2,10 +2,11 @@
 
 Four checks, each with its own verdict: collision with obstacles, road
 compliance (road boundary), kinematic feasibility of the KS trajectory
-(``trajectory_feasibility``) and goal reached.  The road boundary uses the
-checker's triangulation when the optional ``triangle`` package is installed
-(the ``validate`` extra, as ``valid_solution`` does) and its
-``obb_rectangles`` boundary otherwise; the report says which.
+(``trajectory_feasibility``) and goal reached.  The road boundary is the
+checker's ``obb_rectangles`` boundary by default; its triangulation (what
+``valid_solution`` uses; it needs the optional ``triangle`` package of the
+``validate`` extra) on request, falling back to ``obb_rectangles`` without
+``triangle``.  The report says which was used.
 """
 from __future__ import annotations
 
@@ -35,8 +36,16 @@ class ValidationReport:
     def valid(self) -> bool:
         return all(c.verdict == PASS for c in self.checks)
 
+    def passed(self, name: str) -> bool:
+        return any(c.name == name and c.verdict == PASS for c in self.checks)
+
     def to_dict(self) -> dict:
-        return {"valid": self.valid, "road_boundary_method": self.road_boundary_method,
+        return {"valid": self.valid,
+                "collision_free": self.passed("collision"),
+                "road_compliant": self.passed("road compliance"),
+                "feasible": self.passed("kinematic feasibility"),
+                "goal_reached": self.passed("goal reached"),
+                "road_boundary_method": self.road_boundary_method,
                 "checks": [asdict(c) for c in self.checks]}
 
     def to_text(self) -> str:
@@ -54,25 +63,32 @@ def triangle_available() -> bool:
     return True
 
 
-def validate(scenario: Scenario, problems: PlanningProblemSet, solution: Solution) -> ValidationReport:
-    """Run the drivability checker on ``solution`` (``scenario`` must not contain the ego)."""
+def validate(scenario: Scenario, problems: PlanningProblemSet, solution: Solution,
+             road_boundary: str = "obb_rectangles", time_limit: float = 60.0) -> ValidationReport:
+    """Run the drivability checker on ``solution`` (``scenario`` must not contain the ego).
+
+    ``road_boundary`` is ``obb_rectangles`` (the checker's default boundary: fast, no extra dependency) or
+    ``triangulation`` (what ``valid_solution`` uses; needs ``triangle`` and can take minutes on some maps).
+    Each check runs in a forked process and gives the verdict ``error`` after ``time_limit`` seconds (the
+    checker's boundary construction does not finish on some maps, e.g. ZAM_Tutorial-1_2_T-1).
+    """
     from commonroad_dc.feasibility import solution_checker as sc
 
-    method = "triangulation" if triangle_available() else "obb_rectangles"
+    method = "triangulation" if road_boundary == "triangulation" and triangle_available() else "obb_rectangles"
     checks = [
-        _run("collision", lambda: sc.obstacle_collision(scenario, problems, solution) is False),
-        _run("road compliance", lambda: _road_ok(scenario, problems, solution, method)),
-        _run("kinematic feasibility", lambda: _feasible(scenario, problems, solution)),
-        _run("goal reached", lambda: sc.goal_reached(scenario, problems, solution) is True),
+        _run("collision", lambda: sc.obstacle_collision(scenario, problems, solution) is False, time_limit),
+        _run("road compliance", lambda: _road_ok(scenario, problems, solution, method), time_limit),
+        _run("kinematic feasibility", lambda: _feasible(scenario, problems, solution), time_limit),
+        _run("goal reached", lambda: sc.goal_reached(scenario, problems, solution) is True, time_limit),
     ]
     return ValidationReport(tuple(checks), method)
 
 
-def _run(name: str, fn) -> Check:
+def _run(name: str, fn, time_limit: float = 60.0) -> Check:
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            ok = bool(fn())
+        ok = _in_child(fn, time_limit)
+    except TimeoutError:
+        return Check(name, ERROR, f"the drivability checker did not finish within {time_limit:g} s")
     except Exception as exc:  # the checker signals failures by exceptions
         kind = type(exc).__name__
         failure = kind in ("CollisionException", "GoalNotReachedException", "SolutionCheckerException",
@@ -80,6 +96,50 @@ def _run(name: str, fn) -> Check:
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else kind
         return Check(name, FAIL if failure else ERROR, f"{kind}: {message}")
     return Check(name, PASS if ok else FAIL)
+
+
+class _ChildError(Exception):
+    def __init__(self, kind: str, message: str):
+        super().__init__(message)
+        self.kind = kind
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+def _in_child(fn, time_limit: float) -> bool:
+    """Run ``fn`` in a forked process; its result or its exception (type name and message) come back."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    parent, child = ctx.Pipe(duplex=False)
+
+    def target():
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                child.send(("ok", bool(fn())))
+        except Exception as exc:  # noqa: BLE001 - reported to the parent
+            child.send(("exc", type(exc).__name__, str(exc)))
+        finally:
+            child.close()
+            import os
+
+            os._exit(0)  # skip the checker's noisy interpreter shutdown
+
+    proc = ctx.Process(target=target, daemon=True)
+    proc.start()
+    got = parent.recv() if parent.poll(time_limit) else None
+    proc.join(1.0)
+    if proc.is_alive():
+        proc.kill()
+    if got is None:
+        raise TimeoutError
+    if got[0] == "ok":
+        return got[1]
+    err = _ChildError(got[1], got[2])
+    err.__class__ = type(got[1], (_ChildError,), {})
+    raise err
 
 
 def _road_ok(scenario, problems, solution, method: str) -> bool:

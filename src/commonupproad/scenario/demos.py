@@ -201,15 +201,16 @@ DEMOS: dict[str, Demo] = {
         "overtake",
         "two-lane road: overtake a parked car while a vehicle comes the other way",
         build_overtake,
-        {"preset": "thin", "period_steps": 8, "horizon": 6},
+        # CommonRoad's KS model: the plan passes the drivability checker's kinematic feasibility check
+        {"preset": "default", "period_steps": 6, "horizon": 8,
+         "inputs": tuple((s, a) for s in (-0.2, 0.0, 0.2) for a in (-3.0, 0.0, 2.0))},
         {"period_steps": 5, "horizon": 10, "accelerations": (-3.0, 0.0, 2.0), "yaw_rates": (-0.3, 0.0, 0.3)},
     ),
     "tjunction": Demo(
         "tjunction",
         "T-junction: turn left across crossing traffic",
         build_tjunction,
-        {"preset": "thin", "period_steps": 8, "horizon": 7,
-         "inputs": tuple((a, w) for a in (-2.0, 0.0, 1.0) for w in (-1.0, 0.0, 1.0))},
+        {"preset": "default", "period_steps": 8, "horizon": 7},
         {"period_steps": 5, "horizon": 12, "accelerations": (-2.0, 0.0, 1.0), "yaw_rates": (-0.8, 0.0, 0.8)},
     ),
 }

@@ -17,6 +17,19 @@ from commonupproad.strategy.permissive import PermissiveTree
 
 NONDET = {"opponents": "nondeterministic", "max_opponents": 1}
 
+#: the unicycle ("thin") settings these tests were written for (the demos themselves now use KS)
+THIN = {
+    "overtake": {"period_steps": 8, "horizon": 6},
+    "tjunction": {"period_steps": 8, "horizon": 7,
+                  "inputs": tuple((a, w) for a in (-2.0, 0.0, 1.0) for w in (-1.0, 0.0, 1.0))},
+}
+
+
+def thin_options(name):
+    from commonupproad.game.options import preset
+
+    return preset("thin", **THIN[name])
+
 
 @pytest.fixture(scope="module")
 def task(demo_dir):
@@ -25,7 +38,7 @@ def task(demo_dir):
 
 @pytest.fixture(scope="module")
 def thin_game(task):
-    return GameModel(task, DEMOS["overtake"].options())
+    return GameModel(task, thin_options("overtake"))
 
 
 def _check(env):
@@ -45,11 +58,11 @@ def test_check_env_default_ks_preset(task):
 
 
 def test_check_env_nondeterministic_opponents(task):
-    _check(PlanningEnv(GameModel(task, DEMOS["overtake"].options().with_(**NONDET))))
+    _check(PlanningEnv(GameModel(task, thin_options("overtake").with_(**NONDET))))
 
 
 def test_observation_layout(task):
-    env = PlanningEnv(GameModel(task, DEMOS["overtake"].options().with_(**NONDET)))
+    env = PlanningEnv(GameModel(task, thin_options("overtake").with_(**NONDET)))
     game = env.game
     obs, info = env.reset(seed=0)
     assert env.observation_labels == ("t", "x", "y", "theta", "v", "opp4_s_m", "opp4_v_ms")
@@ -79,7 +92,7 @@ def test_render_mode_and_step_after_end(thin_game):
 
 
 def test_same_seed_same_episode(task):
-    env = PlanningEnv(GameModel(task, DEMOS["overtake"].options().with_(horizon=4, **NONDET)))
+    env = PlanningEnv(GameModel(task, thin_options("overtake").with_(horizon=4, **NONDET)))
     runs = [rollout(env, RandomPolicy(env.action_space.n, seed=7), seed=3) for _ in range(2)]
     assert np.array_equal(runs[0].actions, runs[1].actions)
     assert np.array_equal(runs[0].states, runs[1].states)
@@ -167,7 +180,7 @@ DEMO_IDS = [f"{d}-{v}" for d, v in DEMO_CASES]
 @pytest.fixture(scope="module", params=DEMO_CASES, ids=DEMO_IDS)
 def safe(request, demo_dir):
     demo, variant = request.param
-    game = GameModel(load_task(demo_dir[demo]), DEMOS[demo].options().with_(horizon=4, **SAFE_CASES[variant]))
+    game = GameModel(load_task(demo_dir[demo]), thin_options(demo).with_(horizon=4, **SAFE_CASES[variant]))
     result = solve(explore(game), "A[] safe")
     assert result.satisfied
     tree = PermissiveTree.from_strategy(result.strategy, game)
@@ -241,7 +254,7 @@ def test_fixed_point_observation_wrapper(safe):
 @pytest.mark.parametrize("demo,variant", DEMO_CASES, ids=DEMO_IDS)
 def test_unsafe_policy_crashes(demo_dir, demo, variant):
     """Always the hardest right turn leaves the road: the safety checks above are not vacuous."""
-    game = GameModel(load_task(demo_dir[demo]), DEMOS[demo].options().with_(horizon=4, **SAFE_CASES[variant]))
+    game = GameModel(load_task(demo_dir[demo]), thin_options(demo).with_(horizon=4, **SAFE_CASES[variant]))
     env = PlanningEnv(game)
     inputs = game.options.inputs  # (acceleration, yaw rate) of the thin preset
     hard_right = inputs.index((0.0, min(w for _, w in inputs)))

@@ -196,17 +196,7 @@ class _Parser:
     def estimate(self) -> A.Estimate:
         """``E[<=T; N] (max: expr)`` / ``E[#<=T; N] (min: expr)``: a statistical estimate over N runs."""
         self.expect("E")
-        self.expect("[")
-        steps = self.accept("#") is not None
-        self.expect("<=")
-        bound = self.expr()
-        runs = 1
-        if self.accept(";"):
-            if self.tok.kind != "num" or not self.tok.text.isdigit():
-                self.error("expected the number of runs")
-            runs = int(self.tok.text)
-            self.i += 1
-        self.expect("]")
+        steps, bound, runs = self.run_bound()
         self.expect("(")
         agg = self.tok.text
         if not self.accept("max", "min"):
@@ -236,7 +226,13 @@ class _Parser:
         if self.tok.kind == "num" and self.tok.text.isdigit():  # the older form: simulate N [<=T] {...}
             runs_first = int(self.tok.text)
             self.i += 1
+        _, bound, runs = self.run_bound()
+        return A.Simulate(bound, runs_first if runs_first is not None else runs, self.brace_list())
+
+    def run_bound(self) -> tuple[bool, A.Expr, int]:
+        """``[<=T]``, ``[#<=T]`` or ``[<=T; N]``: (bound counts steps, bound, runs)."""
         self.expect("[")
+        steps = self.accept("#") is not None
         self.expect("<=")
         bound = self.expr()
         runs = 1
@@ -246,7 +242,7 @@ class _Parser:
             runs = int(self.tok.text)
             self.i += 1
         self.expect("]")
-        return A.Simulate(bound, runs_first if runs_first is not None else runs, self.brace_list())
+        return steps, bound, runs
 
     def string(self) -> str:
         if self.tok.kind != "str":

@@ -40,3 +40,35 @@ def straight_road(path: Path, length: float, v0: float, goal_x: tuple[float, flo
     CommonRoadFileWriter(sc, pps, author="t", affiliation="t", source="t", tags=set()).write_to_file(
         str(path), OverwriteExistingFile.ALWAYS)
     return path
+
+
+def two_lane_road(path: Path, length: float, v0: float, parked_x: float, goal_x: tuple[float, float],
+                  goal_steps: tuple[int, int], goal_y: float = 0.0, goal_width: float = 2 * WIDTH,
+                  name: str = "ZAM_Receding-2_1_T-1") -> Path:
+    """Two same-direction lanes along x (right lane y in [-WIDTH, 0], left lane [0, WIDTH]); the ego at
+    x=5 in the right lane with speed v0, a parked car in the right lane at ``parked_x``; goal box over
+    ``goal_x`` centred at ``goal_y``."""
+    sc = Scenario(0.1, ScenarioID.from_benchmark_id(name, "2020a"))
+    ys = (-WIDTH, 0.0, WIDTH)
+    for i, lid in enumerate((100, 101)):
+        left = np.array([[0.0, ys[i + 1]], [length, ys[i + 1]]])
+        right = np.array([[0.0, ys[i]], [length, ys[i]]])
+        sc.lanelet_network.add_lanelet(Lanelet(
+            left, 0.5 * (left + right), right, lid, adjacent_left=101 if lid == 100 else None,
+            adjacent_left_same_direction=True if lid == 100 else None,
+            adjacent_right=100 if lid == 101 else None, adjacent_right_same_direction=True if lid == 101 else None,
+            lanelet_type={LaneletType.URBAN}))
+    sc.add_objects(StaticObstacle(sc.generate_object_id(), ObstacleType.PARKED_VEHICLE, Rectangle(4.5, 2.0),
+                                  InitialState(time_step=0, position=np.array([parked_x, -WIDTH / 2]),
+                                               orientation=0.0, velocity=0.0, yaw_rate=0.0, slip_angle=0.0,
+                                               acceleration=0.0)))
+    init = InitialState(time_step=0, position=np.array([5.0, -WIDTH / 2]), orientation=0.0, velocity=v0,
+                        yaw_rate=0.0, slip_angle=0.0, acceleration=0.0)
+    gx0, gx1 = goal_x
+    goal = GoalRegion([CustomState(time_step=Interval(*goal_steps),
+                                   position=Rectangle(gx1 - gx0, goal_width, np.array([(gx0 + gx1) / 2, goal_y])),
+                                   orientation=AngleInterval(-0.5, 0.5))])
+    pps = PlanningProblemSet([PlanningProblem(1, init, goal)])
+    CommonRoadFileWriter(sc, pps, author="t", affiliation="t", source="t", tags=set()).write_to_file(
+        str(path), OverwriteExistingFile.ALWAYS)
+    return path

@@ -88,9 +88,85 @@ def test_follower_rule_kernel():
                                  (-4.0, 0.0, float("nan"), True),  # static / unknown heading
                                  (-9.0, 0.0, 0.0, False)]:  # far
         poly = piece(cx, cy)
+        followed = np.zeros((1, 1), dtype=bool)
         got = collide_not_from_behind(corners, ego, poly, np.array([4]), np.array([[cx, cy]]),
-                                      np.array([math.hypot(2.25, 0.9)]), np.array([heading]), L, W, 0.0)
+                                      np.array([math.hypot(2.25, 0.9)]), np.array([heading]), np.array([0]),
+                                      followed, L, W, 0.0)
         assert bool(got[0]) == hit, (cx, cy, heading)
+        overlaps = abs(cx) < 4.5 and abs(cy) < 1.8
+        assert bool(followed[0, 0]) == (overlaps and not hit)  # a first contact from behind is recorded
+
+
+def _reference_collide(corner_sets, poses, pieces, headings, owners, followed, L, W):
+    """Plain Python + shapely: the first-contact follower rule, sample by sample."""
+    from shapely.geometry import Polygon
+
+    out = []
+    for i, (cs, (x, y, p)) in enumerate(zip(corner_sets, poses)):
+        ego, hit = Polygon(cs), False
+        for poly, h, k in zip(pieces, headings, owners):
+            if followed[i][k] or not ego.intersects(Polygon(poly)):
+                continue
+            cx, cy = np.mean(poly, axis=0)
+            lon = (cx - x) * math.cos(p) + (cy - y) * math.sin(p)
+            lat = -(cx - x) * math.sin(p) + (cy - y) * math.cos(p)
+            if not math.isnan(h) and math.cos(h - p) >= math.sqrt(0.5) and lon < 0 and abs(lat) < W:
+                followed[i][k] = True
+                continue
+            hit = True
+            break
+        out.append(hit)
+    return out
+
+
+def _rect(cx, cy, th, L=4.5, W=1.8):
+    c, s = math.cos(th), math.sin(th)
+    return np.array([[cx + c * dx - s * dy, cy + s * dx + c * dy]
+                     for dx, dy in ((L / 2, W / 2), (-L / 2, W / 2), (-L / 2, -W / 2), (L / 2, -W / 2))])
+
+
+@settings(max_examples=60, deadline=None)
+@given(track=st.lists(st.tuples(st.floats(-8, 8), st.floats(-3, 3), st.floats(-0.6, 0.6)), min_size=1, max_size=6),
+       ego_th=st.floats(-0.4, 0.4), static=st.booleans())
+def test_follower_rule_is_stateful_and_matches_reference(track, ego_th, static):
+    """A follower's later overlaps (it drives on through the ego) stay exempt once its first contact was from
+    behind; kernel == shapely reference over a sequence of time steps."""
+    L, W = 4.5, 1.8
+    ego_pose = np.array([[0.0, 0.0, ego_th]])
+    corners = _rect(0.0, 0.0, ego_th)[None, :, :]
+    followed = np.zeros((1, 2), dtype=bool)
+    ref_followed = [[False, False]]
+    for cx, cy, h in track:
+        pieces = [_rect(cx, cy, h), _rect(cx + 30.0, cy, 0.0)]  # the second obstacle is never near
+        heads = np.array([float("nan") if static else h, 0.0])
+        centres = np.array([p.mean(axis=0) for p in pieces])
+        got = collide_not_from_behind(corners, ego_pose, np.array(pieces), np.array([4, 4]), centres,
+                                      np.full(2, math.hypot(L / 2, W / 2)), heads, np.array([0, 1]), followed,
+                                      L, W, 0.0)
+        ref = _reference_collide(corners, ego_pose, pieces, heads, [0, 1], ref_followed, L, W)
+        assert bool(got[0]) == ref[0]
+        assert followed[0].tolist() == ref_followed[0]
+        if got[0]:
+            break
+
+
+def test_follower_driving_through_the_stopped_ego_stays_exempt():
+    L, W = 4.5, 1.8
+    ego = np.array([[0.0, 0.0, 0.0]])
+    corners = _rect(0.0, 0.0, 0.0, L, W)[None]
+    followed = np.zeros((1, 1), dtype=bool)
+    hits = []
+    for cx in (-5.0, -4.0, -2.0, 0.5, 3.0):  # first contact from behind, then its centre passes the ego's
+        got = collide_not_from_behind(corners, ego, _rect(cx, 0.3, 0.0)[None], np.array([4]),
+                                      np.array([[cx, 0.3]]), np.array([math.hypot(L / 2, W / 2)]),
+                                      np.array([0.0]), np.array([0]), followed, L, W, 0.0)
+        hits.append(bool(got[0]))
+    assert hits == [False] * 5 and followed[0, 0]
+    fresh = np.zeros((1, 1), dtype=bool)  # without the first contact the same overlap ahead counts
+    got = collide_not_from_behind(corners, ego, _rect(0.5, 0.3, 0.0)[None], np.array([4]), np.array([[0.5, 0.3]]),
+                                  np.array([math.hypot(L / 2, W / 2)]), np.array([0.0]), np.array([0]), fresh,
+                                  L, W, 0.0)
+    assert got[0]
 
 
 def test_check_against_a_wall(tmp_path):

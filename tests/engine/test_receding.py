@@ -16,7 +16,7 @@ from commonupproad.game.options import preset
 from commonupproad.scenario import load_task
 from commonupproad.scenario.route import route_for_file
 
-from receding_roads import straight_road
+from receding_roads import straight_road, two_lane_road
 
 
 def _validate(path, task, plan):
@@ -162,17 +162,67 @@ def test_retry_schedules_are_reported_and_keep_the_first_plan(tmp_path):
     path = straight_road(tmp_path / "trap2.xml", 120.0, 15.0, (80.0, 100.0), (0, 60), wall_x=60.0)
     task = load_task(path)
     route = route_for_file(path, task=task)
-    plan = plan_receding(task, route=route, ropts=RecedingOptions(retry_schedules=((None, 0.5),)))
+    plan = plan_receding(task, route=route, ropts=RecedingOptions(retry_schedules=((None, 0.5),),
+                                                                  retry_horizons=(1,)))
     assert plan.verdict == SAFE_NO_GOAL
-    assert plan.options.early_depth == 0.0  # the first plan is the one reported
-    assert "2 guidance schedule(s) tried" in plan.notes[0]
+    assert plan.options.early_depth == 0.0 and plan.options.horizon == 3  # the first plan is the one reported
+    assert "3 guidance schedule(s) tried" in plan.notes[0]  # two schedules, then one period longer
     assert plan.states[:, 0].max() + task.ego.vehicle.length / 2 < 59.5  # each plan is safe on its own
-    single = plan_receding(task, route=route, ropts=RecedingOptions(retry_schedules=()))
+    single = plan_receding(task, route=route, ropts=RecedingOptions(retry_schedules=(), retry_horizons=()))
     assert np.array_equal(single.states, plan.states)
 
 
 def test_schedule_options_are_validated():
     with pytest.raises(InputError):
+        RecedingOptions(escalation=((2, 0),)).validate()
+    with pytest.raises(InputError):
+        RecedingOptions(retry_horizons=(-1,)).validate()
+    with pytest.raises(InputError):
         RecedingOptions(arrive_fraction=1.5).validate()
     with pytest.raises(InputError):
         RecedingOptions(early_depth=-1.0).validate()
+
+
+def test_escalated_steering_rates(tmp_path):
+    from commonupproad.engine.receding import _steering_rates
+
+    opts = preset("default")
+    task = load_task(straight_road(tmp_path / "r.xml", 60.0, 5.0, (40.0, 50.0), (0, 40)))
+    ro = RecedingOptions()
+    r_max = float(np.max(np.abs(np.asarray(opts.inputs)[:, 0])))
+    low = _steering_rates(opts, task, 20.0, ro, 0)
+    r = low[-1]
+    assert low == (-r, 0.0, r) and r < r_max
+    rich = _steering_rates(opts, task, 20.0, ro, 1)
+    assert rich == (-r_max, -round(3 * r, 3), -r, 0.0, r, round(3 * r, 3), r_max)
+    assert _steering_rates(opts, task, 0.5, ro, 1) is None  # slow: level 0 already has r_max
+
+
+def test_goal_off_the_road_is_reported_without_planning(tmp_path):
+    path = two_lane_road(tmp_path / "off.xml", 100.0, 10.0, 60.0, (40.0, 50.0), (0, 80), goal_y=20.0,
+                         goal_width=2.0)
+    task = load_task(path)
+    plan = plan_receding(task, route=None)
+    assert plan.verdict == SAFE_NO_GOAL and plan.committed_steps == 0 and not plan.stages
+    assert "outside the drivable area" in plan.notes[0] and "15.00 m" in plan.notes[0]
+
+
+@pytest.mark.parametrize("name", ["BEL_Putte-10_2_T-1", "USA_Lanker-2_23_T-1"])
+def test_escalation_and_follower_rule_on_shared_scenarios(shared_dir, name):
+    """BEL_Putte needs the escalated steering rates at the first stage (13.6 m/s into a tight curve);
+    USA_Lanker-2 needs the first-contact follower rule (a replayed follower drives through the stopped ego)."""
+    path = next(shared_dir.glob(f"scenarios/*/{name}.xml"))
+    task = load_task(path)
+    plan = plan_receding(task, route=route_for_file(path, task=task))
+    assert plan.verdict == GOAL_REACHED
+    if name.startswith("BEL"):
+        assert plan.stages[0].steering_level == 1
+        no_escalation = plan_receding(task, route=route_for_file(path, task=task),
+                                      ropts=RecedingOptions(escalation=(), retry_horizons=()))
+        assert no_escalation.verdict == NO_SAFE_PLAN
+    else:
+        strict = plan_receding(task, route=route_for_file(path, task=task),
+                               ropts=RecedingOptions(rear_end="strict", retry_horizons=()))
+        assert strict.verdict != GOAL_REACHED
+    report = _validate(path, task, plan)
+    assert report.valid, report.to_text()

@@ -66,14 +66,18 @@ def brake_rollout(states, brake, dt, n_steps, substeps, rear_offset, bounds):
 
 
 @njit(cache=True)
-def collide_not_from_behind(corners, poses, polys, counts, centres, radii, headings, length, width, margin):
-    """bool (N,): ego rectangle i (corners (N, 4, 2), pose (x, y, psi)) overlaps an obstacle piece that
-    is *not* a follower hitting it from behind.
+def collide_not_from_behind(corners, poses, polys, counts, centres, radii, headings, piece_obstacle, followed,
+                            length, width, margin):
+    """bool (N,): ego rectangle i (corners (N, 4, 2), pose (x, y, psi)) overlaps an obstacle piece whose
+    obstacle is *not* a follower that ran into it from behind.
 
-    A piece counts as a follower (and is ignored) when its obstacle heading (``headings[p]``, NaN for
-    static or unknown) is within 45 degrees of the ego's, its centre lies behind the ego's centre
-    (longitudinal offset < 0 in the ego frame) and laterally within one ego width of it: a vehicle
-    coming from behind in the ego's lane, running into its rear or swiping its rear half.
+    The rule is decided at the *first contact* with each obstacle: ``followed (N, K)`` (in/out) records,
+    per ego sample and obstacle (``piece_obstacle[p]`` in ``0..K-1``), that its first overlap was from
+    behind.  A first overlap counts as from behind when the piece's obstacle heading (``headings[p]``, NaN
+    for static or unknown) is within 45 degrees of the ego's, its centre lies behind the ego's centre
+    (longitudinal offset < 0 in the ego frame) and laterally within one ego width of it: a vehicle coming
+    from behind in the ego's lane, running into its rear or swiping its rear half.  Later overlaps with a
+    recorded follower (a replayed follower drives on *through* the ego) are ignored too.
     """
     n = corners.shape[0]
     m = polys.shape[0]
@@ -88,13 +92,18 @@ def collide_not_from_behind(corners, poses, polys, counts, centres, radii, headi
             dy = centres[j, 1] - y
             if dx * dx + dy * dy > (reach + radii[j]) ** 2:
                 continue
+            k = piece_obstacle[j]
+            if k >= 0 and followed[i, k]:
+                continue
+            if not convex_overlap(corners[i], polys[j], counts[j], margin):
+                continue
             h = headings[j]
-            if not math.isnan(h):
+            if k >= 0 and not math.isnan(h):
                 lon = dx * c + dy * s
                 lat = -dx * s + dy * c
                 if math.cos(h - p) >= cos45 and lon < 0.0 and abs(lat) < width:
+                    followed[i, k] = True
                     continue
-            if convex_overlap(corners[i], polys[j], counts[j], margin):
-                out[i] = True
-                break
+            out[i] = True
+            break
     return out

@@ -16,10 +16,12 @@ follow the lane), the last step braking just enough to stop exactly -- is
 The obstacles replay their predictions: they do not react.  ``rear_end``
 says what a replayed *follower* running into the braking or stopped ego means:
 
-* ``"follower"`` (default): nothing -- a vehicle coming from behind in the
-  ego's lane (heading within 45 degrees, centre behind the ego's centre and
-  laterally within one ego width of it) is responsible for keeping its distance, as
-  in Pek & Althoff's fail-safe planning and RSS; every other overlap counts;
+* ``"follower"`` (default): nothing -- a vehicle whose *first contact* with
+  the ego comes from behind in the ego's lane (heading within 45 degrees,
+  centre behind the ego's centre and laterally within one ego width of it) is
+  responsible for keeping its distance, as in Pek & Althoff's fail-safe
+  planning and RSS; its later overlaps (a replayed follower drives on through
+  the ego) are its responsibility too; every other overlap counts;
 * ``"strict"``: every overlap counts, followers too.
 """
 from __future__ import annotations
@@ -88,6 +90,10 @@ class FailSafe:
         self.length, self.width = veh_.length, veh_.width
         self.margin = float(game.options.safety_margin)
         self.until = min(int(until if until is not None else game.task.prediction_horizon), self.last_step)
+        ids = np.asarray(self.predicates.table.obstacle_ids, dtype=np.int64)
+        known, self._piece_obstacle = np.unique(ids, return_inverse=True) if len(ids) else (ids, ids)
+        self._piece_obstacle = np.ascontiguousarray(self._piece_obstacle, dtype=np.int64)
+        self._n_obstacles = max(len(known), 1)
 
     def steps_to_stop(self, v: float) -> int:
         return int(math.ceil(max(v, 0.0) / (self.brake * self.dt) - 1e-9)) + 1
@@ -105,6 +111,7 @@ class FailSafe:
             return np.zeros(0, dtype=bool)
         samples, stop, ok = self.rollout(real)
         ok = ok.copy()
+        followed = np.zeros((len(real), self._n_obstacles), dtype=bool)  # first contact was from behind
         n_steps = samples.shape[1]
         pred = self.predicates
         for j in range(n_steps):
@@ -118,7 +125,7 @@ class FailSafe:
             s = samples[moving, j]
             x, y, th = (np.ascontiguousarray(s[:, c]) for c in (0, 1, 4))
             corners = pred.corners(x, y, th)
-            bad = pred.offroad(corners) | self.collide(x, y, th, corners, ts)
+            bad = pred.offroad(corners) | self._collide(x, y, th, corners, ts, followed, moving)
             ok[moving[bad]] = False
         rest = np.flatnonzero(ok)
         if len(rest):
@@ -130,12 +137,18 @@ class FailSafe:
                 alive = np.flatnonzero(ok[rest] & (first_still <= ts))
                 if len(alive) == 0:
                     continue
-                col = self.collide(x[alive], y[alive], th[alive], corners[alive], ts)
+                col = self._collide(x[alive], y[alive], th[alive], corners[alive], ts, followed, rest[alive])
                 ok[rest[alive[col]]] = False
         return ok
 
     def collide(self, x, y, th, corners, ts: int) -> np.ndarray:
-        """bool (N,): ego rectangles collide at ``ts`` (followers from behind excepted by the ``follower`` rule)."""
+        """bool (N,): ego rectangles collide at ``ts`` (first contacts by followers from behind excepted by the
+        ``follower`` rule; no earlier contact is known to this call)."""
+        followed = np.zeros((len(x), self._n_obstacles), dtype=bool)
+        return self._collide(x, y, th, corners, ts, followed, np.arange(len(x)))
+
+    def _collide(self, x, y, th, corners, ts: int, followed: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """:meth:`collide` of samples ``rows`` of ``followed`` (N, K), which records their follower contacts."""
         if self.rear_end == "strict":
             return self.predicates.collide_obstacles(x, y, th, corners, ts)
         table = self.predicates.table
@@ -144,9 +157,12 @@ class FailSafe:
         if a == b:
             return np.zeros(len(x), dtype=bool)
         poses = np.ascontiguousarray(np.stack([x, y, th], axis=1), dtype=float)
-        return collide_not_from_behind(np.ascontiguousarray(corners), poses, table.polys[a:b], table.counts[a:b],
-                                       table.centres[a:b], table.radii[a:b], self._heading_row(ts, a, b),
-                                       self.length, self.width, self.margin)
+        sub = np.ascontiguousarray(followed[rows])
+        out = collide_not_from_behind(np.ascontiguousarray(corners), poses, table.polys[a:b], table.counts[a:b],
+                                      table.centres[a:b], table.radii[a:b], self._heading_row(ts, a, b),
+                                      self._piece_obstacle[a:b], sub, self.length, self.width, self.margin)
+        followed[rows] = sub
+        return out
 
     def _heading_row(self, ts: int, a: int, b: int) -> np.ndarray:
         row = self._headings.get(ts)

@@ -64,6 +64,10 @@ class RecedingOptions:
     time_limit: float = 120.0
     max_states_per_stage: int = 500_000
     max_fallbacks: int = 4
+    #: a stage without a strategy is solved again with each of these (steering level, extra periods) in turn:
+    #: steering level 1 is ``0, +-r, +-3r, +-r_max`` (see ``_steering_rates``), extra periods lengthen the
+    #: stage's horizon (a goal or a fail-safe state farther ahead); () never escalates
+    escalation: tuple[tuple[int, int], ...] = ((1, 0), (0, 1), (1, 1))
     progress_weight: float = 1.0
     early_weight: float = 3.0
     late_weight: float = 3.0
@@ -90,6 +94,8 @@ class RecedingOptions:
     #: further guidance schedules (early_depth, arrive_fraction), each tried as a complete new plan from
     #: the initial state while no plan has reached the goal and less than ``retry_time`` s have passed
     retry_schedules: tuple[tuple[Optional[float], float], ...] = ((None, 0.5), (25.0, 0.5))
+    #: then, with the first schedule, complete plans whose stages are this many periods longer
+    retry_horizons: tuple[int, ...] = (1,)
     retry_time: float = 8.0
 
     def validate(self) -> "RecedingOptions":
@@ -99,6 +105,10 @@ class RecedingOptions:
             raise InputError(f"--commit-steps must be in 1..{self.horizon} periods (got {self.commit})")
         if self.brake is not None and not self.brake > 0:
             raise InputError(f"fail-safe deceleration must be positive (got {self.brake})")
+        if any(lv not in (0, 1) or not 0 <= extra <= 2 for lv, extra in self.escalation):
+            raise InputError(f"escalation steps must be (steering level 0|1, extra periods 0..2) (got {self.escalation})")
+        if any(e < 0 for e in self.retry_horizons):
+            raise InputError(f"retry_horizons must be non-negative (got {self.retry_horizons})")
         if self.max_plan_steps < 1 or self.time_limit <= 0:
             raise InputError("max_plan_steps and time_limit must be positive")
         if not 0.0 <= self.arrive_fraction <= 1.0:
@@ -121,6 +131,8 @@ class StageRecord:
     failsafe_terminals: int
     seconds: float
     start: dict  # x, y, orientation, velocity, steering_angle
+    steering_level: int = 0  # the stage's steering rates (0 or an escalation, see RecedingOptions.escalation)
+    horizon: int = 0  # periods explored (the stage horizon, longer on escalation); 0 when nothing was explored
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -308,22 +320,72 @@ def _substeps(game: TimedGame, qstates: np.ndarray, actions: list[int], t_first:
     return np.concatenate(out) if out else np.zeros((0, 5))
 
 
-def _stage_options(options: GameOptions, task: PlanningTask, v: float, ropts: RecedingOptions) -> Optional[GameOptions]:
-    """The stage's action set: the preset's accelerations with speed-adaptive steering rates (see lateral_step)."""
+def _steering_rates(options: GameOptions, task: PlanningTask, v: float, ropts: RecedingOptions,
+                    level: int) -> Optional[tuple[float, ...]]:
+    """Steering rates of a stage at escalation ``level`` (None: the level adds nothing new).
+
+    Level 0: ``-r, 0, +r`` with ``r`` the speed-adaptive rate (see ``lateral_step``); level 1 (a stage
+    without a strategy is solved again with it): ``0, +-r, +-3r, +-r_max``, capped at the preset's
+    ``r_max`` -- enough to swerve or to take a tight curve at speed.
+    """
     inputs = np.asarray(options.inputs, dtype=float)
-    accs = sorted(set(float(a) for a in inputs[:, 1]))
-    if ropts.hard_brake is not None and -ropts.hard_brake not in accs:
-        accs = sorted(accs + [-float(ropts.hard_brake)])
     r_max = float(np.max(np.abs(inputs[:, 0])))
     r = r_max
     if ropts.lateral_step is not None and v >= 1e-3:
         period = options.period_steps * task.dt
         r = min(r_max, ropts.lateral_step * task.ego.vehicle.wheelbase / (v * v * period))
         r = max(round(r, 3), 0.001)
-    if r >= r_max and len(accs) == len(set(inputs[:, 1])):
+    if level == 0:
+        return (-r, 0.0, r)
+    if level == 1 and r < r_max:
+        mags = sorted({r, min(round(3 * r, 3), r_max), r_max})
+        return tuple([-m for m in reversed(mags)] + [0.0] + mags)
+    return None
+
+
+def _stage_options(options: GameOptions, task: PlanningTask, v: float, ropts: RecedingOptions,
+                   level: int = 0) -> Optional[GameOptions]:
+    """The stage's action set: the preset's accelerations (plus ``hard_brake``) times the steering rates of
+    :func:`_steering_rates` at ``level``; None at level 0 when that is the preset's own action set."""
+    inputs = np.asarray(options.inputs, dtype=float)
+    accs = sorted(set(float(a) for a in inputs[:, 1]))
+    if ropts.hard_brake is not None and -ropts.hard_brake not in accs:
+        accs = sorted(accs + [-float(ropts.hard_brake)])
+    rates = _steering_rates(options, task, v, ropts, level)
+    if rates is None:
         return None
-    grid = tuple((float(d), a) for d in (-r, 0.0, r) for a in accs)
+    r_max = float(np.max(np.abs(inputs[:, 0])))
+    if level == 0 and rates[-1] >= r_max and len(accs) == len(set(inputs[:, 1])):
+        return None
+    grid = tuple((float(d), a) for d in rates for a in accs)
     return options.with_(inputs=grid, action_names=())
+
+
+def _goal_off_road(task: PlanningTask) -> Optional[float]:
+    """Distance (m) of the goal's position area from the drivable area when they are disjoint, else None."""
+    area = task.goal.position_area
+    if area is None or area.is_empty or any(g.position is None for g in task.goal.states):
+        return None
+    road = task.road.drivable_area
+    return None if area.intersects(road) else float(area.distance(road))
+
+
+def _solve_stage(graph: GameGraph, failsafe: Optional[FailSafe], h: int):
+    """``control: A[ safe U (goal or fail-safe terminal) ]`` on a stage's graph (``failsafe`` None: any safe
+    terminal).  Returns (satisfied, allowed actions per layer or None, terminals, fail-safe terminals)."""
+    if not (graph.complete and graph.root_safe):
+        return False, None, 0, 0
+    term = graph.layers[h]
+    if failsafe is None:
+        fs = np.ones(len(term), dtype=bool)
+    else:
+        fs = failsafe.check_fixed(term, graph.game.time_step(h)) if len(term) else np.zeros(0, dtype=bool)
+    target = [g.copy() for g in graph.goal_safe]
+    last_succ = graph.succ[h - 1]
+    stored = last_succ >= 0
+    target[h - 1][stored] |= fs[last_succ[stored]]
+    res = solve(dataclasses.replace(graph, goal_safe=target), "A[ safe U goal ]", name="safe_failsafe")
+    return res.satisfied, (res.strategy.allowed if res.satisfied else None), len(term), int(fs.sum())
 
 
 def plan_receding(task: PlanningTask, options: Optional[GameOptions] = None, route: Optional[Route] = None,
@@ -336,21 +398,32 @@ def plan_receding(task: PlanningTask, options: Optional[GameOptions] = None, rou
     """
     start = time.perf_counter()
     ropts = (ropts or RecedingOptions()).validate()
+    off = _goal_off_road(task)
+    if off is not None:  # no trajectory on the road can reach it: say so instead of driving around
+        s0 = task.ego.initial_state
+        real = np.array([[s0.position[0], s0.position[1], 0.0, s0.velocity, s0.orientation]])
+        return RecedingPlan(SAFE_NO_GOAL, np.array([s0.time_step], dtype=np.int64), real, None, (),
+                            (f"the goal's position area lies {off:.2f} m outside the drivable area (the union of "
+                             "the lanelets): the ego's centre cannot get into it on the road, so no plan was "
+                             "made",), time.perf_counter() - start, ropts, route)
     first = _plan_once(task, options, route, ropts, start)
     guided = any(s.kind in (PLANNED, GOAL) for s in first.stages)  # else the guidance changed nothing
     if first.verdict == GOAL_REACHED or not ropts.failsafe or not guided:
         return first
     tried = 1
-    for depth, frac in ropts.retry_schedules:
+    retries = [(d, f, 0) for d, f in ropts.retry_schedules]
+    retries += [(ropts.early_depth, ropts.arrive_fraction, e) for e in ropts.retry_horizons if e > 0]
+    for depth, frac, extra in retries:
         elapsed = time.perf_counter() - start
         if elapsed >= min(ropts.retry_time, ropts.time_limit):
             break
-        alt = dataclasses.replace(ropts, early_depth=depth, arrive_fraction=frac, retry_schedules=()).validate()
+        alt = dataclasses.replace(ropts, early_depth=depth, arrive_fraction=frac, horizon=ropts.horizon + extra,
+                                  retry_schedules=(), retry_horizons=()).validate()
         plan = _plan_once(task, options, route, alt, start)
         tried += 1
         if plan.verdict == GOAL_REACHED:
-            note = (f"guidance schedule {tried} of {1 + len(ropts.retry_schedules)} (early_depth={depth}, "
-                    f"arrive_fraction={frac:g}) reached the goal; the earlier ones did not")
+            note = (f"guidance {tried} of {1 + len(retries)} (early_depth={depth}, arrive_fraction={frac:g}, "
+                    f"stage horizon {alt.horizon}) reached the goal; the earlier ones did not")
             return dataclasses.replace(plan, notes=plan.notes + (note,), seconds=time.perf_counter() - start)
     note = f"{tried} guidance schedule(s) tried, none reached the goal; the first plan is reported"
     return dataclasses.replace(first, notes=((note,) if tried > 1 else ()) + first.notes,
@@ -373,7 +446,8 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
     v_cap = options.v_max if options.v_max is not None else task.ego.vehicle.v_max
     brake_steps = int(math.ceil(v_cap / max(brake, 1e-9) / dt)) + 2
     until = max(task.prediction_horizon, t0)
-    last = max(plan_end + ropts.horizon * k + brake_steps, until) + k
+    extra = max((e for _, e in ropts.escalation), default=0)
+    last = max(plan_end + (ropts.horizon + extra) * k + brake_steps, until) + k
     base = TimedGame(task, options.with_(horizon=int(math.ceil((last - t0) / k))))
     failsafe = FailSafe(base, brake, until=until, rear_end=ropts.rear_end)
     cost = GoalCost(task, route, ropts)
@@ -390,7 +464,8 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
     verdict = None
     goal_ts = None
 
-    def record(kind, n_periods, n_steps, acts, states_n=0, terms=0, fs=0, secs=0.0, at=None, names=None):
+    def record(kind, n_periods, n_steps, acts, states_n=0, terms=0, fs=0, secs=0.0, at=None, names=None, level=0,
+               horizon=0):
         names = names or base.action_names
         s = at if at is not None else states[-1]
         stages.append(StageRecord(len(stages), int(steps[-1 - n_steps] if n_steps else steps[-1]), kind,
@@ -398,7 +473,7 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
                                   fs, round(secs, 4), {"x": round(float(s[0]), 3), "y": round(float(s[1]), 3),
                                                        "orientation": round(float(s[4]), 4),
                                                        "velocity": round(float(s[3]), 3),
-                                                       "steering_angle": round(float(s[2]), 4)}))
+                                                       "steering_angle": round(float(s[2]), 4)}, level, horizon))
 
     def append(sub: np.ndarray) -> Optional[int]:
         first = steps[-1] + 1
@@ -431,28 +506,18 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
             notes.append(f"time limit {ropts.time_limit:g} s reached at time step {ts}")
             break
         t_stage = time.perf_counter()
-        game = StageGame(base, q, ts, ropts.horizon, _stage_options(options, task, float(states[-1][3]), ropts))
-        left = max(ropts.time_limit - (time.perf_counter() - start), 0.1)
-        graph = explore(game, Limits(max_states=ropts.max_states_per_stage, time_limit=left))
-        ok = graph.complete and graph.root_safe
-        allowed = None
-        h = ropts.horizon
-        terms = fs_count = 0
-        if ok:
-            term = graph.layers[h]
-            if not ropts.failsafe:
-                fs = np.ones(len(term), dtype=bool)
-            else:
-                fs = failsafe.check_fixed(term, game.time_step(h)) if len(term) else np.zeros(0, dtype=bool)
-            terms, fs_count = len(term), int(fs.sum())
-            target = [g.copy() for g in graph.goal_safe]
-            last_succ = graph.succ[h - 1]
-            stored = last_succ >= 0
-            target[h - 1][stored] |= fs[last_succ[stored]]
-            restricted = dataclasses.replace(graph, goal_safe=target)
-            res = solve(restricted, "A[ safe U goal ]", name="safe_failsafe")
-            ok = res.satisfied
-            allowed = res.strategy.allowed if ok else None
+        level = 0
+        for level, extra in ((0, 0),) + tuple(ropts.escalation):  # richer stages while one has no strategy
+            stage_opts = _stage_options(options, task, float(states[-1][3]), ropts, level)
+            if level > 0 and stage_opts is None:
+                continue
+            h = ropts.horizon + extra
+            game = StageGame(base, q, ts, h, stage_opts)
+            left = max(ropts.time_limit - (time.perf_counter() - start), 0.1)
+            graph = explore(game, Limits(max_states=ropts.max_states_per_stage, time_limit=left))
+            ok, allowed, terms, fs_count = _solve_stage(graph, failsafe if ropts.failsafe else None, h)
+            if ok or not graph.root_safe:
+                break
         if not ok:
             if not graph.complete:
                 why = "the stage's exploration stopped by " + str(graph.stats.stopped_by)
@@ -509,12 +574,14 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
             notes.append(f"time step {ts}: the stage's strategy permits no action")
             break
         sub = _substeps(game, qs, acts[:n_commit], 0)
+        s_start = states[-1]
         hit = append(sub)
         q = qs[n_commit]
         ts = steps[-1]
         pending = (game, qs[n_commit:], acts[n_commit:], n_commit) if n_commit < len(acts) else None
         record(GOAL if hit is not None else PLANNED, n_commit, len(sub), acts[:n_commit], graph.stats.states,
-               terms, fs_count, time.perf_counter() - t_stage, names=game.action_names)
+               terms, fs_count, time.perf_counter() - t_stage, names=game.action_names, level=level,
+               horizon=h, at=s_start)
         if hit is not None:
             goal_ts, verdict = hit, GOAL_REACHED
     arr_steps = np.array(steps, dtype=np.int64)

@@ -60,7 +60,7 @@ class RecedingOptions:
     #: stage without a strategy ends the plan (there is no guaranteed continuation to fall back on)
     failsafe: bool = True
     #: planning stops at the goal's last time step, or this many steps after the start if earlier
-    max_plan_steps: int = 400
+    max_plan_steps: int = 2000
     time_limit: float = 120.0
     max_states_per_stage: int = 500_000
     max_fallbacks: int = 4
@@ -74,6 +74,10 @@ class RecedingOptions:
     lateral_weight: float = 0.5
     velocity_weight: float = 1.0
     orientation_weight: float = 4.0
+    #: charge per m/s above the route's advisory speed (lateral acceleration ``curve_lateral`` m/s^2 on the
+    #: route's curvature, curves ahead anticipated at 3 m/s^2; see Route.advisory_speed); 0 or no route: none
+    speed_weight: float = 2.0
+    curve_lateral: float = 4.0
     #: speed-adaptive steering rates: per stage the KS steering rates are +-r with r the largest rate
     #: (up to the preset's) whose one-period steering change moves the lateral acceleration by at most
     #: ``lateral_step`` m/s^2 at the stage's speed; None keeps the preset's actions
@@ -224,16 +228,21 @@ class GoalCost:
 
     def distances(self, x, y) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(distance to the goal stretch's entry, lateral offset, distance to its exit) of positions."""
+        return self._locate(x, y)[:3]
+
+    def _locate(self, x, y):
+        """:meth:`distances` and the route's arc length of the positions (None without route guidance)."""
         import shapely
 
         x, y = np.asarray(x, float), np.asarray(y, float)
         if self.area is None:
-            return np.zeros(x.shape), np.zeros(x.shape), np.zeros(x.shape)
+            z = np.zeros(x.shape)
+            return z, z, z, None
         if self.use_route:
             s, lat = self.route.locate(x, y)
-            return self.route.remaining(s), lat, self.route.remaining_exit(s, self.o.early_depth)
+            return self.route.remaining(s), lat, self.route.remaining_exit(s, self.o.early_depth), s
         d = shapely.distance(shapely.points(np.stack([x.ravel(), y.ravel()], axis=1)), self.area).reshape(x.shape)
-        return d, np.zeros(x.shape), d
+        return d, np.zeros(x.shape), d, None
 
     def distance(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         d, lat, _ = self.distances(x, y)
@@ -246,8 +255,11 @@ class GoalCost:
 
     def __call__(self, x, y, th, v, time_step: int) -> np.ndarray:
         o = self.o
-        d, lat, e = self.distances(x, y)
+        d, lat, e, s = self._locate(x, y)
         cost = o.progress_weight * d + o.lateral_weight * lat
+        if o.speed_weight > 0 and s is not None:
+            cost = cost + o.speed_weight * np.maximum(np.asarray(v, float) - self.route.advisory_speed(
+                s, lateral=o.curve_lateral), 0.0)
         T = float(time_step)
         if self.t_s > T and self.t_s > self.ts0:  # early: ahead of the schedule that leaves the stretch at t_s
             early = self.x0 * (self.t_s - T) / (self.t_s - self.ts0)

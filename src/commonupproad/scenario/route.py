@@ -53,6 +53,20 @@ class Route:
         shape = np.shape(xs)
         return np.asarray(s).reshape(shape), np.asarray(lat).reshape(shape)
 
+    def advisory_speed(self, s, lateral: float = 4.0, decel: float = 3.0, window: float = 5.0) -> np.ndarray:
+        """Speed (m/s) along the route at arc lengths ``s`` that keeps the lateral acceleration on the path's
+        curvature within ``lateral`` m/s^2 and slows down for curves ahead at ``decel`` m/s^2.
+
+        The curvature is the heading change of the path resampled at 1 m over ``2 window`` m; the profile
+        ``sqrt(lateral / kappa)`` is made reachable by braking backwards from every point.  Guidance only.
+        """
+        key = (float(lateral), float(decel), float(window))
+        cache = self.__dict__.setdefault("_profiles", {})
+        if key not in cache:
+            cache[key] = _speed_profile(self.line, *key)
+        grid, v = cache[key]
+        return np.interp(np.asarray(s, float), grid, v)
+
     def remaining(self, s: np.ndarray) -> np.ndarray:
         """Distance along the route from arc length ``s`` to the goal interval (0 inside; past it counts)."""
         if self.goal_s is None:
@@ -71,6 +85,26 @@ class Route:
             lo, hi = self.goal_s
             end = hi if depth is None else min(hi, lo + max(float(depth), 0.0))
         return np.maximum(end - np.asarray(s, float), 0.0)
+
+
+def _speed_profile(line: shapely.LineString, lateral: float, decel: float, window: float):
+    """(arc lengths, advisory speeds) at 1 m along ``line``: see :meth:`Route.advisory_speed`."""
+    n = max(int(np.ceil(line.length)), 1)
+    grid = np.linspace(0.0, line.length, n + 1)
+    pts = shapely.get_coordinates(shapely.line_interpolate_point(line, grid))
+    seg = np.diff(pts, axis=0)
+    heading = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
+    heading = np.append(heading, heading[-1])
+    ds = grid[1] - grid[0] if n else 1.0
+    w = max(int(round(window / max(ds, 1e-9))), 1)
+    idx = np.arange(len(grid))
+    lo, hi = np.clip(idx - w, 0, len(grid) - 1), np.clip(idx + w, 0, len(grid) - 1)
+    span = np.maximum(grid[hi] - grid[lo], 1e-9)
+    kappa = np.abs(heading[hi] - heading[lo]) / span
+    v = np.sqrt(lateral / np.maximum(kappa, 1e-6))
+    for i in range(len(v) - 2, -1, -1):  # reachable by braking at decel towards every later point
+        v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * decel * (grid[i + 1] - grid[i])))
+    return grid, v
 
 
 def goal_interval(path: np.ndarray, area: Optional[shapely.Geometry], margin: float = 0.5) -> Optional[tuple[float, float]]:

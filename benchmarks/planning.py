@@ -7,7 +7,11 @@ state), judged against a PlanningProblemSet holding only that planning problem. 
 success, planning time (reading the file to the solution; validation not included), path length (m) and
 duration (s) of the trajectory, and the reason on failure.  The reactive planner needs the ``bench`` extra.
 
-Usage: python benchmarks/planning.py [--shared ../shared] [--only NAME] [--no-peer] [--validate-timeout S]
+With ``--cli`` it instead times ``commonupproad plan FILE --no-gif --no-plots`` end to end per file (a fresh
+process: interpreter start, imports, numba cache loading, planning, writing the files and the drivability
+checker's validation), and prints the verdict and validation that ``report.json`` records.
+
+Usage: python benchmarks/planning.py [--shared ../shared] [--only NAME] [--no-peer] [--validate-timeout S] [--cli]
 """
 from __future__ import annotations
 
@@ -180,6 +184,48 @@ def run_peer_isolated(path: Path, timeout: float, time_limit: float) -> dict:
     return got
 
 
+def run_cli(path: Path) -> dict:
+    """Wall time of ``commonupproad plan PATH --no-gif --no-plots`` in a fresh process, and its report."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+
+    out = Path(tempfile.mkdtemp(prefix="cup-bench-"))
+    exe = shutil.which("commonupproad")
+    cmd = [exe] if exe else [sys.executable, "-m", "commonupproad.cli"]
+    t = time.perf_counter()
+    proc = subprocess.run(cmd + ["plan", str(path), "--out", str(out / "run"), "--no-gif", "--no-plots"],
+                          capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    row = {"wall": wall, "exit": proc.returncode}
+    try:
+        report = json.loads((out / "run" / "report.json").read_text())
+        row.update(verdict=report.get("verdict"), valid=(report.get("validation") or {}).get("valid"),
+                   seconds=report.get("seconds", {}))
+    except (OSError, ValueError):
+        row.update(verdict=None, valid=None, error=(proc.stderr.strip().splitlines() or [""])[-1][:100])
+    shutil.rmtree(out, ignore_errors=True)
+    return row
+
+
+def main_cli(files: list[Path]) -> None:
+    print(f"machine: {platform.machine()}, python {platform.python_version()}; "
+          "`commonupproad plan FILE --no-gif --no-plots`, wall time of a fresh process")
+    print(f"{'scenario':36s} | wall s | exit | verdict               | valid | plan s | validation s")
+    walls = []
+    for f in files:
+        r = run_cli(f)
+        walls.append(r["wall"])
+        sec = r.get("seconds") or {}
+        plan_s = sum(sec.get(k, 0.0) for k in ("load", "single", "route", "receding", "search", "synthesis"))
+        print(f"{f.stem:36s} | {r['wall']:6.2f} | {r['exit']:4d} | {str(r.get('verdict')):21s} | "
+              f"{str(r.get('valid')):5s} | {plan_s:6.2f} | {sec.get('validation', 0.0):6.2f}"
+              + (f"  {r['error']}" if r.get("error") else ""), flush=True)
+    print(f"end to end: median {statistics.median(walls):.2f} s, max {max(walls):.2f} s over {len(walls)} files")
+
+
 def _fmt(r: dict) -> str:
     if "skipped" in r:
         return "skipped"
@@ -197,12 +243,16 @@ def main() -> None:
     ap.add_argument("--no-ours", action="store_true", help="skip the receding-horizon planner")
     ap.add_argument("--validate-timeout", type=float, default=120.0)
     ap.add_argument("--peer-time-limit", type=float, default=30.0, help="wall time per scenario for the peer (s)")
+    ap.add_argument("--cli", action="store_true", help="time `commonupproad plan` end to end instead")
     args = ap.parse_args()
     files = sorted(Path(args.shared).glob("scenarios/*/*.xml"))
     if args.only:
         files = [f for f in files if args.only in f.name]
     if not files:
         raise SystemExit(f"no scenarios under {args.shared}/scenarios")
+    if args.cli:
+        main_cli(files)
+        return
     warnings.simplefilter("ignore")
     print(f"machine: {platform.machine()} ({platform.processor() or 'cpu'}), python {platform.python_version()}; "
           "first planning problem of each file; times exclude validation")

@@ -48,3 +48,24 @@ def test_shared_route(shared_dir):
     assert route.goal_s is not None and route.length > 50
     s, lat = route.locate(*[np.array([c]) for c in task.ego.initial_state.position])
     assert lat[0] < 1.0 and route.remaining(s)[0] > 10
+
+
+def test_advisory_speed_slows_for_a_curve_ahead():
+    """Straight 200 m, then a quarter circle of radius 25 m: sqrt(a_lat R) in the curve, the braking
+    envelope before it, unbounded-ish on the straight far before it."""
+    R, a_lat, decel = 25.0, 4.0, 3.0
+    straight = np.column_stack([np.linspace(0.0, 200.0, 201), np.zeros(201)])
+    phi = np.linspace(0.0, np.pi / 2, 120)[1:]
+    arc = np.column_stack([200.0 + R * np.sin(phi), R - R * np.cos(phi)])
+    route = Route((1,), np.vstack([straight, arc]), "regular", None)
+    v_curve = np.sqrt(a_lat * R)  # 10 m/s
+    s_mid = 200.0 + R * np.pi / 4
+    assert route.advisory_speed(s_mid, lateral=a_lat, decel=decel) == pytest.approx(v_curve, rel=0.05)
+    # 60 m before the curve (and before the smoothing window): the braking envelope
+    env = np.sqrt(v_curve ** 2 + 2 * decel * 60.0)
+    assert route.advisory_speed(140.0, lateral=a_lat, decel=decel) == pytest.approx(env, rel=0.05)
+    far = route.advisory_speed(np.array([0.0, 50.0]), lateral=a_lat, decel=decel)
+    assert (far > 30.0).all() and far[0] > far[1]
+    # monotone non-increasing towards the curve on the straight
+    s = np.linspace(0.0, 195.0, 50)
+    assert (np.diff(route.advisory_speed(s, lateral=a_lat, decel=decel)) <= 1e-9).all()

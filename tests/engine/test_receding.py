@@ -163,12 +163,14 @@ def test_retry_schedules_are_reported_and_keep_the_first_plan(tmp_path):
     task = load_task(path)
     route = route_for_file(path, task=task)
     plan = plan_receding(task, route=route, ropts=RecedingOptions(retry_schedules=((None, 0.5),),
-                                                                  retry_horizons=(1,)))
+                                                                  retry_horizons=(1,),
+                                                                  retry_overrides=((("hard_brake", 9.0),),)))
     assert plan.verdict == SAFE_NO_GOAL
     assert plan.options.early_depth == 0.0 and plan.options.horizon == 3  # the first plan is the one reported
-    assert "3 guidance schedule(s) tried" in plan.notes[0]  # two schedules, then one period longer
+    assert "4 guidance schedule(s) tried" in plan.notes[0]  # two schedules, one period longer, an override
     assert plan.states[:, 0].max() + task.ego.vehicle.length / 2 < 59.5  # each plan is safe on its own
-    single = plan_receding(task, route=route, ropts=RecedingOptions(retry_schedules=(), retry_horizons=()))
+    single = plan_receding(task, route=route, ropts=RecedingOptions(retry_schedules=(), retry_horizons=(),
+                                                                     retry_overrides=()))
     assert np.array_equal(single.states, plan.states)
 
 
@@ -177,6 +179,8 @@ def test_schedule_options_are_validated():
         RecedingOptions(escalation=((2, 0),)).validate()
     with pytest.raises(InputError):
         RecedingOptions(retry_horizons=(-1,)).validate()
+    with pytest.raises(InputError, match="unknown option 'hardbrake'"):
+        RecedingOptions(retry_overrides=((("hardbrake", 9.0),),)).validate()
     with pytest.raises(InputError):
         RecedingOptions(arrive_fraction=1.5).validate()
     with pytest.raises(InputError):

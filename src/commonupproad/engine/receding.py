@@ -100,7 +100,11 @@ class RecedingOptions:
     retry_schedules: tuple[tuple[Optional[float], float], ...] = ((None, 0.5), (25.0, 0.5))
     #: then, with the first schedule, complete plans whose stages are this many periods longer
     retry_horizons: tuple[int, ...] = (1,)
-    retry_time: float = 8.0
+    #: then complete plans with these option overrides, each ((field, value), ...): by default a harder
+    #: braking action (9 m/s^2) with a livelier advisory speed (8 m/s^2 lateral), for tight bends in a
+    #: short goal window (DEU_Flensburg)
+    retry_overrides: tuple[tuple[tuple[str, object], ...], ...] = ((("hard_brake", 9.0), ("curve_lateral", 8.0)),)
+    retry_time: float = 15.0
 
     def validate(self) -> "RecedingOptions":
         if self.horizon < 1:
@@ -111,6 +115,12 @@ class RecedingOptions:
             raise InputError(f"fail-safe deceleration must be positive (got {self.brake})")
         if any(lv not in (0, 1) or not 0 <= extra <= 2 for lv, extra in self.escalation):
             raise InputError(f"escalation steps must be (steering level 0|1, extra periods 0..2) (got {self.escalation})")
+        names = {f.name for f in dataclasses.fields(self)} - {"retry_schedules", "retry_horizons",
+                                                               "retry_overrides", "retry_time"}
+        for override in self.retry_overrides:
+            bad = [k for k, _ in override if k not in names]
+            if bad:
+                raise InputError(f"retry_overrides: unknown option {bad[0]!r}")
         if any(e < 0 for e in self.retry_horizons):
             raise InputError(f"retry_horizons must be non-negative (got {self.retry_horizons})")
         if self.max_plan_steps < 1 or self.time_limit <= 0:
@@ -423,19 +433,20 @@ def plan_receding(task: PlanningTask, options: Optional[GameOptions] = None, rou
     if first.verdict == GOAL_REACHED or not ropts.failsafe or not guided:
         return first
     tried = 1
-    retries = [(d, f, 0) for d, f in ropts.retry_schedules]
-    retries += [(ropts.early_depth, ropts.arrive_fraction, e) for e in ropts.retry_horizons if e > 0]
-    for depth, frac, extra in retries:
+    retries = [dict(early_depth=d, arrive_fraction=f) for d, f in ropts.retry_schedules]
+    retries += [dict(horizon=ropts.horizon + e) for e in ropts.retry_horizons if e > 0]
+    retries += [dict(o) for o in ropts.retry_overrides]
+    for change in retries:
         elapsed = time.perf_counter() - start
         if elapsed >= min(ropts.retry_time, ropts.time_limit):
             break
-        alt = dataclasses.replace(ropts, early_depth=depth, arrive_fraction=frac, horizon=ropts.horizon + extra,
-                                  retry_schedules=(), retry_horizons=()).validate()
+        alt = dataclasses.replace(ropts, **change, retry_schedules=(), retry_horizons=(),
+                                  retry_overrides=()).validate()
         plan = _plan_once(task, options, route, alt, start)
         tried += 1
         if plan.verdict == GOAL_REACHED:
-            note = (f"guidance {tried} of {1 + len(retries)} (early_depth={depth}, arrive_fraction={frac:g}, "
-                    f"stage horizon {alt.horizon}) reached the goal; the earlier ones did not")
+            what = ", ".join(f"{k}={v}" for k, v in change.items())
+            note = f"retry {tried - 1} of {len(retries)} ({what}) reached the goal; the earlier plans did not"
             return dataclasses.replace(plan, notes=plan.notes + (note,), seconds=time.perf_counter() - start)
     note = f"{tried} guidance schedule(s) tried, none reached the goal; the first plan is reported"
     return dataclasses.replace(first, notes=((note,) if tried > 1 else ()) + first.notes,

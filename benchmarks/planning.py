@@ -33,7 +33,13 @@ def _valid(scenario_path: Path, pid: int, solution, timeout: float) -> tuple[boo
     from commonupproad.commonroad.validation import _in_child
     from commonupproad.scenario.loader import read_scenario
 
+    from commonupproad.commonroad.validation import boundary_construction_loops
+
     scenario, problems = read_scenario(scenario_path)
+    loop = boundary_construction_loops(scenario.lanelet_network)
+    if loop is not None:
+        return False, (f"valid_solution cannot finish: its road-boundary construction circles between lanelets "
+                       f"{loop[0]} and {loop[1]} (inconsistent adjacency in the map)")
     only = PlanningProblemSet([problems.planning_problem_dict[pid]])
     try:
         ok = _in_child(lambda: valid_solution(scenario, only, solution)[0], timeout)

@@ -26,10 +26,11 @@ def test_ks_plan_passes_every_check_but_the_goal(demo_dir):
     verdicts = {c.name: c.verdict for c in report.checks}
     assert verdicts == {"collision": PASS, "road compliance": PASS, "kinematic feasibility": PASS,
                         "goal reached": FAIL}
-    assert not report.valid and report.road_boundary_method == "obb_rectangles"
-    tri = validate(*read_scenario(task.source), make_solution(task, run_to_trajectory(game, synthesize(game).run)),
-                   road_boundary="triangulation")
-    assert {c.name: c.verdict for c in tri.checks}["road compliance"] == PASS
+    assert not report.valid and report.road_boundary_method == "triangulation"  # triangle is a test extra
+    obb = validate(*read_scenario(task.source), make_solution(task, run_to_trajectory(game, synthesize(game).run)),
+                   road_boundary="obb_rectangles")
+    assert {c.name: c.verdict for c in obb.checks}["road compliance"] == PASS
+    assert obb.road_boundary_method == "obb_rectangles"
 
 
 def test_unicycle_plan_is_flagged_kinematically_infeasible(demo_dir):
@@ -76,3 +77,39 @@ def test_without_triangle_the_obb_boundary_is_used(demo_dir, monkeypatch):
     scenario, problems = read_scenario(task.source)
     bad = validation.validate(scenario, problems, make_solution(task, off))
     assert {c.name: c.verdict for c in bad.checks}["road compliance"] == FAIL
+
+
+def test_boundary_construction_loop_is_detected(tmp_path):
+    """Inconsistent adjacency (ZAM_Tutorial's kind) makes the checker's lane-section walk circle forever;
+    validate reports the road check as an error naming the lanelets instead of waiting for the time limit."""
+    import numpy as np
+    from commonroad.scenario.lanelet import Lanelet, LaneletNetwork
+
+    from commonupproad.commonroad.validation import boundary_construction_loops
+
+    def lane(lid, y0, y1, **adj):
+        left, right = np.array([[0.0, y1], [50.0, y1]]), np.array([[0.0, y0], [50.0, y0]])
+        return Lanelet(left, 0.5 * (left + right), right, lid, **adj)
+
+    good = LaneletNetwork.create_from_lanelet_list([
+        lane(1, 0.0, 3.0, adjacent_left=2, adjacent_left_same_direction=True),
+        lane(2, 3.0, 6.0, adjacent_right=1, adjacent_right_same_direction=True)])
+    assert boundary_construction_loops(good) is None
+    # 2's right neighbour is 1 "in the opposite direction", and 1's left neighbour is 2, opposite too
+    bad = LaneletNetwork.create_from_lanelet_list([
+        lane(1, 0.0, 3.0, adjacent_left=2, adjacent_left_same_direction=False),
+        lane(2, 3.0, 6.0, adjacent_right=1, adjacent_right_same_direction=False)])
+    assert set(boundary_construction_loops(bad)) == {1, 2}
+
+
+def test_tutorial_map_loop_reported_at_once(shared_dir):
+    from commonupproad.commonroad.validation import ERROR
+
+    path = shared_dir / "scenarios/paper/ZAM_Tutorial-1_2_T-1.xml"
+    task = load_task(path)
+    game = GameModel.from_task(task, "default", horizon=2)
+    traj = run_to_trajectory(game, synthesize(game).run)
+    report = validate(*read_scenario(path), make_solution(task, traj), time_limit=30)
+    road = next(c for c in report.checks if c.name == "road compliance")
+    assert road.verdict == ERROR and "does not terminate" in road.detail and "lanelets" in road.detail
+    assert {c.name: c.verdict for c in report.checks}["collision"] == PASS

@@ -2,11 +2,17 @@
 
 Four checks, each with its own verdict: collision with obstacles, road
 compliance (road boundary), kinematic feasibility of the KS trajectory
-(``trajectory_feasibility``) and goal reached.  The road boundary is the
-checker's ``obb_rectangles`` boundary by default; its triangulation (what
-``valid_solution`` uses; it needs the optional ``triangle`` package of the
-``validate`` extra) on request, falling back to ``obb_rectangles`` without
+(``trajectory_feasibility``) and goal reached, each in its own forked process,
+all four at once.  The road boundary is by default the checker's triangulation
+(what ``valid_solution`` uses; it needs the ``triangle`` package), falling back
+to its ``obb_rectangles`` boundary (more conservative at junctions) without
 ``triangle``.  The report says which was used.
+
+On a map whose lane adjacency the checker's boundary construction walks in a
+circle (``lanelet_bounds.lane_sections`` never terminates, e.g. ZAM_Tutorial:
+lanelet 2's right neighbour 1 has 2 as its left neighbour, both "opposite
+direction"), the road check is reported as ``error`` at once, naming the
+lanelets, instead of waiting for the time limit.
 """
 from __future__ import annotations
 
@@ -64,29 +70,87 @@ def triangle_available() -> bool:
 
 
 def validate(scenario: Scenario, problems: PlanningProblemSet, solution: Solution,
-             road_boundary: str = "obb_rectangles", time_limit: float = 60.0) -> ValidationReport:
+             road_boundary: str = "auto", time_limit: float = 60.0) -> ValidationReport:
     """Run the drivability checker on ``solution`` (``scenario`` must not contain the ego).
 
-    ``road_boundary`` is ``obb_rectangles`` (the checker's default boundary: fast, no extra dependency) or
-    ``triangulation`` (what ``valid_solution`` uses; needs ``triangle`` and can take minutes on some maps).
-    Each check runs in a forked process and gives the verdict ``error`` after ``time_limit`` seconds (the
-    checker's boundary construction does not finish on some maps, e.g. ZAM_Tutorial-1_2_T-1).
+    ``road_boundary`` is ``auto`` (``triangulation`` when ``triangle`` is installed, else
+    ``obb_rectangles``), ``triangulation`` (what ``valid_solution`` uses) or ``obb_rectangles`` (the
+    checker's rectangle boundary: no extra dependency, more conservative at junctions).  The four checks
+    run at once, each in a forked process, and give the verdict ``error`` after ``time_limit`` seconds.
     """
     from commonroad_dc.feasibility import solution_checker as sc
 
-    method = "triangulation" if road_boundary == "triangulation" and triangle_available() else "obb_rectangles"
-    checks = [
-        _run("collision", lambda: sc.obstacle_collision(scenario, problems, solution) is False, time_limit),
-        _run("road compliance", lambda: _road_ok(scenario, problems, solution, method), time_limit),
-        _run("kinematic feasibility", lambda: _feasible(scenario, problems, solution), time_limit),
-        _run("goal reached", lambda: sc.goal_reached(scenario, problems, solution) is True, time_limit),
-    ]
+    if road_boundary not in ("auto", "triangulation", "obb_rectangles"):
+        raise ValueError(f"unknown road boundary method {road_boundary!r}")
+    method = "triangulation" if road_boundary in ("auto", "triangulation") and triangle_available() \
+        else "obb_rectangles"
+    loop = boundary_construction_loops(scenario.lanelet_network)
+    jobs = [("collision", lambda: sc.obstacle_collision(scenario, problems, solution) is False),
+            ("road compliance", lambda: _road_ok(scenario, problems, solution, method)),
+            ("kinematic feasibility", lambda: _feasible(scenario, problems, solution)),
+            ("goal reached", lambda: sc.goal_reached(scenario, problems, solution) is True)]
+    started = {}
+    for name, fn in jobs:
+        if name == "road compliance" and loop is not None:
+            continue
+        started[name] = _start_child(fn)
+    checks = []
+    import time
+
+    deadline = time.monotonic() + time_limit
+    for name, _ in jobs:
+        if name not in started:
+            a, b = loop
+            checks.append(Check(name, ERROR, f"the drivability checker's road-boundary construction does not "
+                                             f"terminate on this map (its lane-section walk circles between "
+                                             f"lanelets {a} and {b}: inconsistent adjacency)"))
+            continue
+        checks.append(_verdict(name, lambda: _collect(*started[name], max(deadline - time.monotonic(), 0.01)),
+                               time_limit))
     return ValidationReport(tuple(checks), method)
 
 
+def boundary_construction_loops(lanelet_network) -> "tuple[int, int] | None":
+    """Two lanelets between which ``commonroad_dc.boundary.lanelet_bounds.lane_sections`` would walk forever
+    (its "go to the rightmost lanelet" and "expand left" loops follow adjacency pointers without a visited
+    set), or None.  Mirrors those two loops with cycle detection."""
+    for start in lanelet_network.lanelets:
+        cur, direction, seen = start, True, set()
+        while (direction and cur.adj_right is not None) or (not direction and cur.adj_left is not None):
+            if direction:
+                nxt, direction = cur.adj_right, direction == cur.adj_right_same_direction
+            else:
+                nxt, direction = cur.adj_left, direction == cur.adj_left_same_direction
+            if (nxt, direction) in seen:
+                return cur.lanelet_id, nxt
+            seen.add((nxt, direction))
+            cur = lanelet_network.find_lanelet_by_id(nxt)
+            if cur is None:
+                break
+        if cur is None:
+            continue
+        seen = set()
+        while (direction and cur.adj_left is not None) or (not direction and cur.adj_right is not None):
+            if direction:
+                nxt, direction = cur.adj_left, direction == cur.adj_left_same_direction
+            else:
+                nxt, direction = cur.adj_right, direction == cur.adj_right_same_direction
+            if (nxt, direction) in seen:
+                return cur.lanelet_id, nxt
+            seen.add((nxt, direction))
+            cur = lanelet_network.find_lanelet_by_id(nxt)
+            if cur is None:
+                break
+    return None
+
+
 def _run(name: str, fn, time_limit: float = 60.0) -> Check:
+    return _verdict(name, lambda: _in_child(fn, time_limit), time_limit)
+
+
+def _verdict(name: str, get, time_limit: float) -> Check:
     try:
-        ok = _in_child(fn, time_limit)
+        ok = get()
     except TimeoutError:
         return Check(name, ERROR, f"the drivability checker did not finish within {time_limit:g} s")
     except Exception as exc:  # the checker signals failures by exceptions
@@ -109,6 +173,11 @@ class _ChildError(Exception):
 
 def _in_child(fn, time_limit: float) -> bool:
     """Run ``fn`` in a forked process; its result or its exception (type name and message) come back."""
+    return _collect(*_start_child(fn), time_limit)
+
+
+def _start_child(fn):
+    """Fork a process running ``fn``; returns (process, receiving end of its pipe)."""
     import multiprocessing as mp
 
     ctx = mp.get_context("fork")
@@ -129,6 +198,11 @@ def _in_child(fn, time_limit: float) -> bool:
 
     proc = ctx.Process(target=target, daemon=True)
     proc.start()
+    return proc, parent
+
+
+def _collect(proc, parent, time_limit: float) -> bool:
+    """The result of a :func:`_start_child` child within ``time_limit`` s (TimeoutError, or its exception)."""
     got = parent.recv() if parent.poll(time_limit) else None
     proc.join(1.0)
     if proc.is_alive():

@@ -1,7 +1,15 @@
 """Official CommonRoad vehicle parameters (commonroad-vehicle-models) and the KS input box."""
 from __future__ import annotations
 
+import copy
+from functools import lru_cache
+
 from vehiclemodels.vehicle_parameters import setup_vehicle_parameters
+
+
+@lru_cache(maxsize=None)
+def _read(vehicle_id: int):
+    return setup_vehicle_parameters(vehicle_id=vehicle_id)  # parses a YAML file: ~45 ms a call
 
 
 def official_parameters(vehicle_id: int):
@@ -11,9 +19,9 @@ def official_parameters(vehicle_id: int):
     (1 FORD_ESCORT, 2 BMW_320i, 3 VW_VANAGON, 4 TRUCK); its ``steering`` and
     ``longitudinal`` members hold the limits that CommonRoad's vehicle models and
     feasibility checker use.  This is the object ``vehicle_dynamics_ks`` expects
-    as ``p``.
+    as ``p``.  Read once per process; each call returns its own copy.
     """
-    return setup_vehicle_parameters(vehicle_id=int(vehicle_id))
+    return copy.deepcopy(_read(int(vehicle_id)))
 
 
 def ks_input_box(params) -> tuple[tuple[float, float], tuple[float, float]]:

@@ -15,7 +15,6 @@ from commonroad.prediction.prediction import SetBasedPrediction, TrajectoryPredi
 from commonroad.scenario.obstacle import DynamicObstacle as CrDynamicObstacle
 from commonroad.scenario.obstacle import StaticObstacle as CrStaticObstacle
 from commonroad.scenario.scenario import Scenario
-from vehiclemodels.vehicle_parameters import setup_vehicle_parameters
 
 from .._quiet import quiet_commonroad
 from ..errors import InputError
@@ -231,7 +230,9 @@ def convert_initial_state(pp: PlanningProblem) -> VehicleState:
 
 def vehicle_parameters(vehicle_id: int = DEFAULT_VEHICLE_ID) -> VehicleParameters:
     """Official parameters from commonroad-vehicle-models."""
-    p = setup_vehicle_parameters(vehicle_id=vehicle_id)
+    from ..dynamics.params import official_parameters
+
+    p = official_parameters(vehicle_id)
     return VehicleParameters(
         vehicle_type=VEHICLE_TYPES[vehicle_id],
         vehicle_id=vehicle_id,

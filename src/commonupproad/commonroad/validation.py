@@ -115,33 +115,31 @@ def boundary_construction_loops(lanelet_network) -> "tuple[int, int] | None":
     (its "go to the rightmost lanelet" and "expand left" loops follow adjacency pointers without a visited
     set), or None.  Mirrors those two loops with cycle detection."""
     for start in lanelet_network.lanelets:
-        cur, direction, seen = start, True, set()
-        while (direction and cur.adj_right is not None) or (not direction and cur.adj_left is not None):
-            if direction:
-                nxt, direction = cur.adj_right, direction == cur.adj_right_same_direction
-            else:
-                nxt, direction = cur.adj_left, direction == cur.adj_left_same_direction
-            if (nxt, direction) in seen:
-                return cur.lanelet_id, nxt
-            seen.add((nxt, direction))
-            cur = lanelet_network.find_lanelet_by_id(nxt)
-            if cur is None:
-                break
-        if cur is None:
-            continue
-        seen = set()
-        while (direction and cur.adj_left is not None) or (not direction and cur.adj_right is not None):
-            if direction:
-                nxt, direction = cur.adj_left, direction == cur.adj_left_same_direction
-            else:
-                nxt, direction = cur.adj_right, direction == cur.adj_right_same_direction
-            if (nxt, direction) in seen:
-                return cur.lanelet_id, nxt
-            seen.add((nxt, direction))
-            cur = lanelet_network.find_lanelet_by_id(nxt)
-            if cur is None:
-                break
+        cur, direction, loop = _walk(lanelet_network, start, True, "right")  # to the rightmost lanelet
+        if loop is None and cur is not None:
+            cur, direction, loop = _walk(lanelet_network, cur, direction, "left")  # expanding left
+        if loop is not None:
+            return loop
     return None
+
+
+def _walk(network, cur, direction: bool, side: str):
+    """Follow the ``side`` neighbours as the checker does (flipping the side with opposite lanes); returns
+    (last lanelet or None if a pointer dangles, direction, the looping pair or None)."""
+    seen = set()
+    other = "left" if side == "right" else "right"
+    while True:
+        s = side if direction else other
+        nxt = getattr(cur, f"adj_{s}")
+        if nxt is None:
+            return cur, direction, None
+        direction = direction == getattr(cur, f"adj_{s}_same_direction")
+        if (nxt, direction) in seen:
+            return cur, direction, (cur.lanelet_id, nxt)
+        seen.add((nxt, direction))
+        cur = network.find_lanelet_by_id(nxt)
+        if cur is None:
+            return None, direction, None
 
 
 def _run(name: str, fn, time_limit: float = 60.0) -> Check:

@@ -69,7 +69,10 @@ def run_ours(path: Path, timeout: float) -> dict:
     plan = plan_receding(task, route=route, ropts=RecedingOptions())
     seconds = time.perf_counter() - t
     out = {"seconds": seconds, "verdict": plan.verdict, "stages": len(plan.stages), "fallbacks": plan.fallbacks,
-           "pid": task.ego.planning_problem_id}
+           "pid": task.ego.planning_problem_id,
+           "how": "; ".join([n for n in plan.notes if "reached the goal" in n]
+                            + ([f"steering escalated in {k} stage(s)"] if (k := sum(st.steering_level > 0 or
+                               st.horizon > plan.options.horizon for st in plan.stages)) else []))}
     if not plan.safe or plan.committed_steps == 0:
         out.update(success=False, reason=f"{plan.verdict}: " + ("; ".join(plan.notes[-1:]) or "no trajectory"))
         return out
@@ -248,7 +251,10 @@ def main() -> None:
     ap.add_argument("--no-peer", action="store_true", help="skip commonroad-reactive-planner")
     ap.add_argument("--no-ours", action="store_true", help="skip the receding-horizon planner")
     ap.add_argument("--validate-timeout", type=float, default=120.0)
-    ap.add_argument("--peer-time-limit", type=float, default=30.0, help="wall time per scenario for the peer (s)")
+    ap.add_argument("--peer-time-limit", type=float, default=20.0, help="wall time per scenario for the peer (s)")
+    ap.add_argument("--peer-validate-timeout", type=float, default=30.0,
+                    help="valid_solution time limit for the peer's solutions (s); its run is killed after "
+                         "peer-time-limit + this + 30 s")
     ap.add_argument("--cli", action="store_true", help="time `commonupproad plan` end to end instead")
     args = ap.parse_args()
     files = sorted(Path(args.shared).glob("scenarios/*/*.xml"))
@@ -267,13 +273,15 @@ def main() -> None:
     ours_rows, peer_rows = [], []
     for f in files:
         ours = {"skipped": "--no-ours"} if args.no_ours else run_ours(f, args.validate_timeout)
-        peer = {"skipped": "--no-peer"} if args.no_peer else run_peer_isolated(f, args.validate_timeout,
+        peer = {"skipped": "--no-peer"} if args.no_peer else run_peer_isolated(f, args.peer_validate_timeout,
                                                                                 args.peer_time_limit)
         ours_rows.append(ours)
         peer_rows.append(peer)
         print(f"{f.stem:36s} | {_fmt(ours):32s} | {_fmt(peer)}", flush=True)
         if "skipped" not in ours and not ours.get("success"):
             print(f"{'':36s}   ours: {ours.get('reason', '')}")
+        elif ours.get("how"):
+            print(f"{'':36s}   ours: {ours['how']}")
         if "skipped" not in peer and not peer.get("success"):
             print(f"{'':36s}   peer: {peer.get('reason', '')}")
     for name, rows in (("ours", ours_rows), ("reactive planner", peer_rows)):

@@ -33,7 +33,7 @@ def test_safe_plans_pass_the_drivability_checker(path):
     verdicts = {c.name: c.verdict for c in report.checks}
     assert verdicts["collision"] == PASS, report.to_text()
     road = next(c for c in report.checks if c.name == "road compliance")
-    if road.verdict != PASS and "did not finish" in road.detail:
+    if road.verdict != PASS and ("did not finish" in road.detail or "does not terminate" in road.detail):
         # the checker's boundary construction never finishes on this map (ZAM_Tutorial): re-check with shapely
         from commonupproad.scenario.shapes import Rectangle
 

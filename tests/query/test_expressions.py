@@ -59,7 +59,10 @@ def reference(e, game, q, t):
             off, col, goal = game.check_states(q[None, :], t)
             return bool({"offroad": off, "collide": col, "goal": goal}[e.function][0])
         args = [_n(reference(a, game, q, t)) for a in e.args]
-        return {"abs": abs, "min": min, "max": max}[e.function](*args)
+        if e.function in ("min", "max") and any(isinstance(a, float) and math.isnan(a) for a in args):
+            return math.nan  # NaN (a float division or % by zero) propagates, as numpy's minimum/maximum
+        out = {"abs": abs, "min": min, "max": max}[e.function](*args)
+        return float(out) if any(isinstance(a, float) for a in args) else out  # int with float: float
     if isinstance(e, A.Index):
         return int(q[reference(e.index, game, q, t)])
     if isinstance(e, A.Unary):
@@ -67,7 +70,10 @@ def reference(e, game, q, t):
         return (not _b(v)) if e.op == "!" else (-_n(v) if e.op == "-" else _n(v))
     if isinstance(e, A.Conditional):
         c = reference(e.condition, game, q, t)
-        return reference(e.then, game, q, t) if _b(c) else reference(e.otherwise, game, q, t)
+        then, otherwise = reference(e.then, game, q, t), reference(e.otherwise, game, q, t)
+        out = then if _b(c) else otherwise
+        # as in C, ``c ? int : double`` is a double (numpy's where promotes the same way)
+        return float(out) if isinstance(then, float) or isinstance(otherwise, float) else out
     lv, rv = reference(e.left, game, q, t), reference(e.right, game, q, t)
     op = e.op
     if op == "&&":

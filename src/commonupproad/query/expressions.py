@@ -27,6 +27,8 @@ the alias; use ``state[i]`` for its integer.  The paper's names
 ``dStateEgo.detection.collide`` / ``.outside`` / ``.reach`` are accepted too.
 Functions: ``abs fabs sqrt min max pow floor ceil round``.  Operators: ``! - +
 * / % + - < <= > >= == != && || imply ?:``; numbers are truthy when non-zero.
+Integer ``/`` and ``%`` truncate as in C and give 0 for a zero divisor; on
+floats a zero divisor gives inf or NaN, which ``min``/``max`` propagate.
 ``D`` and ``reward`` are accumulated costs (the paper's hybrid clocks): they
 are no state property and may only be the objective of ``minE``/``maxE`` or
 be printed by ``simulate``.

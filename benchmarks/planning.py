@@ -47,7 +47,32 @@ def _valid(scenario_path: Path, pid: int, solution, timeout: float) -> tuple[boo
         return False, f"valid_solution did not finish within {timeout:g} s"
     except Exception as exc:  # noqa: BLE001 - the checker signals failures by exceptions
         return False, f"valid_solution: {type(exc).__name__}: {str(exc).strip().splitlines()[0][:90] if str(exc).strip() else ''}"
-    return bool(ok), "" if ok else "valid_solution returned False"
+    return bool(ok), "" if ok else "valid_solution returned False: " + _failing_checks(scenario, only, solution,
+                                                                                     timeout)
+
+
+def _failing_checks(scenario, problems, solution, timeout: float) -> str:
+    """Which of valid_solution's own checks fail (each run on its own, in a child)."""
+    from commonroad_dc.feasibility import solution_checker as sc
+
+    from commonupproad.commonroad.validation import _in_child
+
+    checks = {"solved_all_problems": lambda: sc.solved_all_problems(problems, solution),
+              "goal_reached": lambda: sc.goal_reached(scenario, problems, solution),
+              "starts_at_correct_state": lambda: sc.starts_at_correct_state(solution, problems),
+              "obstacle_collision": lambda: not sc.obstacle_collision(scenario, problems, solution),
+              "boundary_collision": lambda: not sc.boundary_collision(scenario, problems, solution),
+              "solution_feasible": lambda: all(r[0] for r in sc.solution_feasible(solution, scenario.dt,
+                                                                                   problems).values())}
+    bad = []
+    for name, fn in checks.items():
+        try:
+            ok = _in_child(fn, timeout)
+        except Exception as exc:  # noqa: BLE001 - the checker signals failures by exceptions
+            ok, name = False, f"{name} ({type(exc).__name__})"
+        if not ok:
+            bad.append(name)
+    return ", ".join(bad) or "no single check fails"
 
 
 def _path_length(xy: np.ndarray) -> float:

@@ -46,7 +46,8 @@ def _valid(scenario_path: Path, pid: int, solution, timeout: float) -> tuple[boo
     except TimeoutError:
         return False, f"valid_solution did not finish within {timeout:g} s"
     except Exception as exc:  # noqa: BLE001 - the checker signals failures by exceptions
-        return False, f"valid_solution: {type(exc).__name__}: {str(exc).strip().splitlines()[0][:90] if str(exc).strip() else ''}"
+        return False, (f"valid_solution: {type(exc).__name__}; failing checks: "
+                       + _failing_checks(scenario, only, solution, timeout))
     return bool(ok), "" if ok else "valid_solution returned False: " + _failing_checks(scenario, only, solution,
                                                                                      timeout)
 

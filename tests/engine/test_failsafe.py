@@ -91,7 +91,7 @@ def test_follower_rule_kernel():
         followed = np.zeros((1, 1), dtype=bool)
         got = collide_not_from_behind(corners, ego, poly, np.array([4]), np.array([[cx, cy]]),
                                       np.array([math.hypot(2.25, 0.9)]), np.array([heading]), np.array([0]),
-                                      followed, L, W, 0.0)
+                                      followed, np.array([0]), L, W, 0.0)
         assert bool(got[0]) == hit, (cx, cy, heading)
         overlaps = abs(cx) < 4.5 and abs(cy) < 1.8
         assert bool(followed[0, 0]) == (overlaps and not hit)  # a first contact from behind is recorded
@@ -142,7 +142,7 @@ def test_follower_rule_is_stateful_and_matches_reference(track, ego_th, static):
         centres = np.array([p.mean(axis=0) for p in pieces])
         got = collide_not_from_behind(corners, ego_pose, np.array(pieces), np.array([4, 4]), centres,
                                       np.full(2, math.hypot(L / 2, W / 2)), heads, np.array([0, 1]), followed,
-                                      L, W, 0.0)
+                                      np.array([0]), L, W, 0.0)
         ref = _reference_collide(corners, ego_pose, pieces, heads, [0, 1], ref_followed, L, W)
         assert bool(got[0]) == ref[0]
         assert followed[0].tolist() == ref_followed[0]
@@ -159,13 +159,13 @@ def test_follower_driving_through_the_stopped_ego_stays_exempt():
     for cx in (-5.0, -4.0, -2.0, 0.5, 3.0):  # first contact from behind, then its centre passes the ego's
         got = collide_not_from_behind(corners, ego, _rect(cx, 0.3, 0.0)[None], np.array([4]),
                                       np.array([[cx, 0.3]]), np.array([math.hypot(L / 2, W / 2)]),
-                                      np.array([0.0]), np.array([0]), followed, L, W, 0.0)
+                                      np.array([0.0]), np.array([0]), followed, np.array([0]), L, W, 0.0)
         hits.append(bool(got[0]))
     assert hits == [False] * 5 and followed[0, 0]
     fresh = np.zeros((1, 1), dtype=bool)  # without the first contact the same overlap ahead counts
     got = collide_not_from_behind(corners, ego, _rect(0.5, 0.3, 0.0)[None], np.array([4]), np.array([[0.5, 0.3]]),
                                   np.array([math.hypot(L / 2, W / 2)]), np.array([0.0]), np.array([0]), fresh,
-                                  L, W, 0.0)
+                                  np.array([0]), L, W, 0.0)
     assert got[0]
 
 

@@ -67,13 +67,13 @@ def brake_rollout(states, brake, dt, n_steps, substeps, rear_offset, bounds):
 
 @njit(cache=True)
 def collide_not_from_behind(corners, poses, polys, counts, centres, radii, headings, piece_obstacle, followed,
-                            length, width, margin):
+                            rows, length, width, margin):
     """bool (N,): ego rectangle i (corners (N, 4, 2), pose (x, y, psi)) overlaps an obstacle piece whose
     obstacle is *not* a follower that ran into it from behind.
 
-    The rule is decided at the *first contact* with each obstacle: ``followed (N, K)`` (in/out) records,
-    per ego sample and obstacle (``piece_obstacle[p]`` in ``0..K-1``), that its first overlap was from
-    behind.  A first overlap counts as from behind when the piece's obstacle heading (``headings[p]``, NaN
+    The rule is decided at the *first contact* with each obstacle: ``followed (M, K)`` (in/out) records,
+    per ego sample (row ``rows[i]`` for sample i) and obstacle (``piece_obstacle[p]`` in ``0..K-1``), that
+    its first overlap was from behind.  A first overlap counts as from behind when the piece's obstacle heading (``headings[p]``, NaN
     for static or unknown) is within 45 degrees of the ego's, its centre lies behind the ego's centre
     (longitudinal offset < 0 in the ego frame) and laterally within one ego width of it: a vehicle coming
     from behind in the ego's lane, running into its rear or swiping its rear half.  Later overlaps with a
@@ -93,7 +93,7 @@ def collide_not_from_behind(corners, poses, polys, counts, centres, radii, headi
             if dx * dx + dy * dy > (reach + radii[j]) ** 2:
                 continue
             k = piece_obstacle[j]
-            if k >= 0 and followed[i, k]:
+            if k >= 0 and followed[rows[i], k]:
                 continue
             if not convex_overlap(corners[i], polys[j], counts[j], margin):
                 continue
@@ -102,7 +102,7 @@ def collide_not_from_behind(corners, poses, polys, counts, centres, radii, headi
                 lon = dx * c + dy * s
                 lat = -dx * s + dy * c
                 if math.cos(h - p) >= cos45 and lon < 0.0 and abs(lat) < width:
-                    followed[i, k] = True
+                    followed[rows[i], k] = True
                     continue
             out[i] = True
             break

@@ -157,12 +157,11 @@ class FailSafe:
         if a == b:
             return np.zeros(len(x), dtype=bool)
         poses = np.ascontiguousarray(np.stack([x, y, th], axis=1), dtype=float)
-        sub = np.ascontiguousarray(followed[rows])
-        out = collide_not_from_behind(np.ascontiguousarray(corners), poses, table.polys[a:b], table.counts[a:b],
-                                      table.centres[a:b], table.radii[a:b], self._heading_row(ts, a, b),
-                                      self._piece_obstacle[a:b], sub, self.length, self.width, self.margin)
-        followed[rows] = sub
-        return out
+        return collide_not_from_behind(np.ascontiguousarray(corners), poses, table.polys[a:b], table.counts[a:b],
+                                       table.centres[a:b], table.radii[a:b], self._heading_row(ts, a, b),
+                                       self._piece_obstacle[a:b], followed,
+                                       np.ascontiguousarray(rows, dtype=np.int64), self.length, self.width,
+                                       self.margin)
 
     def _heading_row(self, ts: int, a: int, b: int) -> np.ndarray:
         row = self._headings.get(ts)

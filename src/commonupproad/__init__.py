@@ -87,7 +87,7 @@ _LAZY = {
     "PlanningEnv": "commonupproad.gym.env",
     # UPPAAL
     "export_uppaal": "commonupproad.uppaal.export",
-    "check_model": "commonupproad.uppaal.check",
+    "check_model": "commonupproad.uppaal.lang",
 }
 #: public names whose attribute in the defining module is spelt differently
 _RENAMED = {"plan": "run_plan"}

@@ -8,7 +8,7 @@ from PIL import Image
 from commonupproad.planning import run_plan
 from commonupproad.scenario.demos import DEMOS
 from commonupproad.strategy.permissive import PermissiveTree
-from commonupproad.uppaal.check import check_model
+from commonupproad.uppaal.lang import check_model
 
 
 @pytest.fixture(scope="module")

@@ -146,7 +146,7 @@ def test_query_parser_never_fails_internally(text):
 @settings(max_examples=40, deadline=None)
 @given(st.text(alphabet="(){}[];=+-*/!<>&|?:,intdoublevoidreturnifelsexyz0123456789 \n", max_size=400))
 def test_uppaal_parser_never_fails_internally(text):
-    from commonupproad.uppaal.check.parser import ParseError, parse_declarations
+    from commonupproad.uppaal.lang.parser import ParseError, parse_declarations
 
     try:
         parse_declarations(text)
@@ -155,7 +155,7 @@ def test_uppaal_parser_never_fails_internally(text):
 
 
 def test_deep_uppaal_code_is_a_syntax_error():
-    from commonupproad.uppaal.check.parser import ParseError, parse_declarations, parse_expression
+    from commonupproad.uppaal.lang.parser import ParseError, parse_declarations, parse_expression
 
     for text in ["(" * 200 + "1" + ")" * 200, "+".join(["1"] * 3000), "a = " * 500 + "1"]:
         with pytest.raises(ParseError, match="nesting deeper than"):

@@ -4,7 +4,7 @@ from pathlib import Path
 import pytest
 
 from commonupproad.strategy import QTree
-from commonupproad.uppaal.check import check_model
+from commonupproad.uppaal.lang import check_model
 
 SHARED = Path(__file__).resolve().parents[2].parent / "shared"
 

@@ -8,7 +8,7 @@ import pytest
 
 from model_text import SHARED, edge, nta, template
 
-from commonupproad.uppaal.check import UppaalModelError, check_model
+from commonupproad.uppaal.lang import UppaalModelError, check_model
 
 
 TUTORIAL = os.path.join(SHARED, "paper-exp1", "ZAM_Tutorial-1_2_T-1_generated_lanelet.xml")

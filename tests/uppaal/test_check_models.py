@@ -10,9 +10,9 @@ import pytest
 from commonupproad.errors import InputError
 from model_text import SHARED, edge, nta, template
 
-from commonupproad.uppaal.check import UppaalModelError, check_model
-from commonupproad.uppaal.check.lexer import tokenize
-from commonupproad.uppaal.check.parser import parse_declarations, parse_expression
+from commonupproad.uppaal.lang import UppaalModelError, check_model
+from commonupproad.uppaal.lang.lexer import tokenize
+from commonupproad.uppaal.lang.parser import parse_declarations, parse_expression
 
 SHARED_MODELS = sorted(glob.glob(os.path.join(SHARED, "paper-exp1", "*_generated_lanelet.xml"))
                        + glob.glob(os.path.join(SHARED, "stratego", "*.xml")))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from commonupproad.geometry.circles import paper_check_collision, paper_circle_radius
-from commonupproad.uppaal.check.model import read_model
+from commonupproad.uppaal.lang.model import read_model
 from commonupproad.uppaal.evaluate import EvaluationError, Evaluator
 
 SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "uppaal"

@@ -11,7 +11,7 @@ from commonupproad.errors import InputError
 from commonupproad.game import GameModel
 from commonupproad.query import parse_query, parse_query_file
 from commonupproad.scenario.loader import load_task
-from commonupproad.uppaal.check import check_model
+from commonupproad.uppaal.lang import check_model
 from commonupproad.uppaal.export import QUERIES, export_uppaal, obstacle_table
 
 from pathlib import Path

@@ -10,7 +10,7 @@ from commonupproad.game import GameModel  # noqa: E402
 from commonupproad.game.options import preset  # noqa: E402
 from commonupproad.scenario.demos import DEMOS  # noqa: E402
 from commonupproad.scenario.loader import load_task  # noqa: E402
-from commonupproad.uppaal.check import check_model  # noqa: E402
+from commonupproad.uppaal.lang import check_model  # noqa: E402
 from commonupproad.uppaal.export import export_uppaal  # noqa: E402
 
 from test_export_differential import run_differential  # noqa: E402  (rootdir-relative, as tests/engine)

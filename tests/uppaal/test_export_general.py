@@ -15,7 +15,7 @@ from commonupproad.game.options import preset
 from commonupproad.query import parse_query, parse_query_file
 from commonupproad.scenario.demos import DEMOS
 from commonupproad.scenario.loader import load_task
-from commonupproad.uppaal.check import check_model
+from commonupproad.uppaal.lang import check_model
 from commonupproad.uppaal.export import QUERIES, QUERY_FUNCTIONS, export_uppaal
 
 EXTRA_FUNCTIONS = ("collide_now", "offroad_now", "goal_now", "goal_safe", "set_move", "any_act")

@@ -209,7 +209,7 @@ def _strategy_name(text: str) -> str:
 def run_scenario(path: Path, settings: Exp1Settings, models_dir: Optional[Path] = None,
                  uppaal: Optional[dict] = None) -> Exp1Row:
     """Experiment I on one scenario (not cached; see ``run_exp1``)."""
-    from ..uppaal.check import check_model
+    from ..uppaal.lang import check_model
     from ..uppaal.export import export_uppaal
 
     task = load_task(path)

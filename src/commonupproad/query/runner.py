@@ -154,7 +154,7 @@ def exit_code(results: Sequence[QueryResult]) -> int:
 # ----------------------------------------------------------------- uppaal check
 def check_model_file(path: Path) -> tuple[int, list[str]]:
     """(exit code, output lines) of ``uppaal check``: 0 valid, 1 invalid, 2 unreadable or not XML."""
-    from ..uppaal.check import check_model
+    from ..uppaal.lang import check_model
 
     path = Path(path)
     if not path.is_file():

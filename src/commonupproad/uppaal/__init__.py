@@ -1,1 +1,1 @@
-"""UPPAAL 5 model export, syntax/type checker, verifyta backend, output parsers."""
+"""UPPAAL 5 model export, language front end (syntax/type checker), verifyta backend, output parsers."""

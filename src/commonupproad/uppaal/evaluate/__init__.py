@@ -5,7 +5,7 @@
 >>> ev.call("collide"), ev.call("step", 3), ev.eval("x + 2 * y > 3")
 >>> s = ev.snapshot(); ...; ev.restore(s)           # or ev.copy()
 
-Declarations are parsed by :mod:`commonupproad.uppaal.check`'s parser and compiled once, per
+Declarations are parsed by :mod:`commonupproad.uppaal.lang`'s parser and compiled once, per
 declaration, into Python functions (one ``def`` per UPPAAL function, variables as module globals of
 a private namespace). Semantics, as UPPAAL documents them:
 

@@ -1,7 +1,7 @@
 """Static analyses of function bodies used by the compiler's optimisations (all conservative)."""
 from __future__ import annotations
 
-from ..check.ast import Expr, Stmt, VarDecl
+from ..lang.ast import Expr, Stmt, VarDecl
 from .runtime import BUILTINS
 
 

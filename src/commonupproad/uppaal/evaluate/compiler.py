@@ -7,8 +7,8 @@ from __future__ import annotations
 
 from typing import Optional
 
-from ..check.ast import Expr, FuncDecl, Stmt, TypeSpec, TypedefDecl, VarDecl
-from ..check.types import BUILTIN_TYPES, _DOUBLE_CONST, _INT_CONST
+from ..lang.ast import Expr, FuncDecl, Stmt, TypeSpec, TypedefDecl, VarDecl
+from ..lang.types import BUILTIN_TYPES, _DOUBLE_CONST, _INT_CONST
 from .analysis import (UNROLL, has_continue, ids_passed_by_ref, inlinable_body, is_increment,
                        read_only_parameters, writes)
 from .expressions import LV, R, ExprCompiler, Scope, Sym, copy_code, err, literal, pos_of, returned

@@ -10,9 +10,9 @@ from __future__ import annotations
 import os
 from typing import Any, Optional
 
-from ..check.ast import Expr, Instantiation, SystemDecl
-from ..check.model import ModelXmlError, read_model
-from ..check.parser import ParseError, parse_declarations, parse_expression, parse_parameters
+from ..lang.ast import Expr, Instantiation, SystemDecl
+from ..lang.model import ModelXmlError, read_model
+from ..lang.parser import ParseError, parse_declarations, parse_expression, parse_parameters
 from .compiler import FunctionCompiler, ModuleCompiler, builtin_scope
 from .expressions import Scope, Sym
 from .runtime import EvaluationError, copy_value

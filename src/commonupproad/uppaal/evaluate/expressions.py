@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Optional
 
-from ..check.ast import Expr
+from ..lang.ast import Expr
 from .analysis import effects
 from .runtime import BUILTINS, INT32_MAX, INT32_MIN, RANDOM, EvaluationError
 from .values import BOOL, DOUBLE, INT, INT32, VT

@@ -9,7 +9,7 @@ the same vehicle rectangle; successors of different states often repeat it too.
 """
 from __future__ import annotations
 
-from ..check.ast import Expr, Stmt, VarDecl
+from ..lang.ast import Expr, Stmt, VarDecl
 from ..evaluate.expressions import Scope
 
 LIMIT = 200_000  # stored results per function (the table is cleared when full)

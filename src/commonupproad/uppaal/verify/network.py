@@ -23,9 +23,9 @@ import re
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
-from ..check.ast import Expr, FuncDecl, Instantiation, Stmt, SystemDecl, TypeSpec, VarDecl
-from ..check.model import ModelXmlError, read_model
-from ..check.parser import ParseError, parse_declarations, parse_expression, parse_select, parse_sync
+from ..lang.ast import Expr, FuncDecl, Instantiation, Stmt, SystemDecl, TypeSpec, VarDecl
+from ..lang.model import ModelXmlError, read_model
+from ..lang.parser import ParseError, parse_declarations, parse_expression, parse_select, parse_sync
 from ..evaluate.compiler import FunctionCompiler
 from ..evaluate.evaluator import Evaluator
 from ..evaluate.expressions import Scope, Sym

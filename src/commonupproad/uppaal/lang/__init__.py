@@ -1,4 +1,5 @@
-"""Syntax and type checker for UPPAAL 5 XML models, usable without UPPAAL itself.
+"""The UPPAAL 5 language front end: lexer, parser, AST, types and the model checker of syntax and types,
+usable without UPPAAL itself.
 
 >>> result = check_model("model.xml")   # path or XML text
 >>> result.ok, result.errors, result.warnings

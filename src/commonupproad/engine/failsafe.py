@@ -321,16 +321,10 @@ class FailSafe:
         """bool (N,): the ego's swept area from real KS centre states ``before`` to ``after`` (N, 5) over
         [ts, ts + 1] under inputs bounded by ``accel`` (default: the braking deceleration) and ``steer_rate`` leaves
         the road or meets an obstacle's swept occupancy (continuous-time games)."""
-        from ..geometry.chord import RK4_SLACK, ks_chord_bound, rear_axle_reach, rounding_slack
-
         pred = self.predicates
         c0 = pred.corners(*(np.ascontiguousarray(before[:, c]) for c in (0, 1, 4)))
         c1 = pred.corners(*(np.ascontiguousarray(after[:, c]) for c in (0, 1, 4)))
-        o = self.game.options
-        e = ks_chord_bound(before[:, 3], after[:, 3], before[:, 2], after[:, 2],
-                           self.brake if accel is None else accel, steer_rate, self.dt,
-                           self.bounds[0], rear_axle_reach(self.length, self.width, self.rear))
-        e = e + rounding_slack(o.position_resolution, o.angle_resolution, self.length, self.width) + RK4_SLACK
+        e = self.chord_slack(before, after, self.brake if accel is None else accel, steer_rate)
         off, col = pred.swept_unsafe(c0, c1, e, ts)
         return off | col
 
@@ -382,12 +376,27 @@ class FailSafe:
             self._headings[ts] = row
         return row
 
-    def first_violation(self, states: np.ndarray, time_steps: np.ndarray) -> Optional[tuple[int, str]]:
-        """The first of committed real KS states (T, 5) at ``time_steps`` that leaves the road or overlaps any
-        obstacle (every obstacle, followers too, whatever the rule): (time step, what), or None."""
+    def first_violation(self, states: np.ndarray, time_steps: np.ndarray, start: Optional[np.ndarray] = None,
+                        inputs: Optional[np.ndarray] = None) -> Optional[tuple[int, str]]:
+        """The first of committed real KS states (T, 5) at consecutive ``time_steps`` that leaves the road or
+        overlaps any obstacle (every obstacle, followers too, whatever the rule): (time step, what), or None.
+
+        In a continuous-time game, given ``start`` -- the real state (5,) one time step before the first --, the
+        motion between the samples is checked too, with the game's kernels and bounds: the swept area from each
+        state to the next (KS chord-deviation bound of the step with ``inputs`` (T, 2), bounds on |acceleration|
+        and |steering rate| over the step ending at each state -- by default the vehicle's largest --, plus the
+        fixed-point rounding and RK4 slack) against the obstacles' swept occupancies and the road.  A violation
+        between two samples is reported at the time step that ends its interval."""
         states = np.ascontiguousarray(np.atleast_2d(states), dtype=float)
+        steps = np.asarray(time_steps, dtype=np.int64)
         pred = self.predicates
-        for i, ts in enumerate(np.asarray(time_steps, dtype=np.int64)):
+        swept = start is not None and getattr(pred, "swept", None) is not None
+        if swept:
+            if inputs is None:
+                inputs = np.tile(self.largest_inputs(), (len(states), 1))
+            inputs = np.abs(np.asarray(inputs, dtype=float).reshape(len(states), 2))
+            before = np.vstack([np.asarray(start, dtype=float)[None, :], states[:-1]])
+        for i, ts in enumerate(steps):
             s = states[i: i + 1]
             x, y, th = (np.ascontiguousarray(s[:, c]) for c in (0, 1, 4))
             corners = pred.corners(x, y, th)
@@ -395,7 +404,69 @@ class FailSafe:
                 return int(ts), "the ego leaves the drivable area"
             if int(ts) in self.table_steps and bool(pred.collide_obstacles(x, y, th, corners, int(ts))[0]):
                 return int(ts), "the ego overlaps " + self.obstacle_at(float(x[0]), float(y[0]), float(th[0]), int(ts))
+            if not swept or (i > 0 and int(steps[i - 1]) != int(ts) - 1):
+                continue
+            what = self.swept_violation(before[i: i + 1], s, int(ts) - 1, float(inputs[i, 0]), float(inputs[i, 1]))
+            if what is not None:
+                return int(ts), f"between time steps {int(ts) - 1} and {int(ts)} the ego's swept area {what}"
         return None
+
+    def largest_inputs(self) -> np.ndarray:
+        """(|acceleration|, |steering rate|): the vehicle model's largest inputs (KS: a_max and the steering
+        rate bounds)."""
+        return np.array([float(self.game.task.ego.vehicle.a_max),
+                         float(max(abs(self.bounds[3]), abs(self.bounds[4])))])
+
+    def swept_violation(self, before: np.ndarray, after: np.ndarray, ts: int, accel: float,
+                        steer_rate: float) -> Optional[str]:
+        """What the ego's swept area from the real KS state ``before`` to ``after`` (each (1, 5)) over
+        [ts, ts + 1] meets (:meth:`swept_unsafe`, the game's check): "leaves the drivable area", "meets
+        obstacle 5" (the obstacles whose swept occupancy it meets, one swept piece at a time), or None."""
+        pred = self.predicates
+        known = ts in pred.swept.rows  # else no obstacle is known over the interval: the road only
+        off, col = self._swept_flags(before, after, ts if known else None, accel, steer_rate)
+        if off:
+            return "leaves the drivable area"
+        if not col:
+            return None
+        from ..geometry.swept import swept_collide, swept_hulls
+
+        c0 = pred.corners(*(np.ascontiguousarray(before[:, c]) for c in (0, 1, 4)))
+        c1 = pred.corners(*(np.ascontiguousarray(after[:, c]) for c in (0, 1, 4)))
+        hull, k = swept_hulls(np.ascontiguousarray(c0), np.ascontiguousarray(c1))
+        e = self.chord_slack(before, after, accel, steer_rate)
+        table = pred.swept
+        r = table.rows[int(ts)]
+        a, b = int(table.offsets[r]), int(table.offsets[r + 1])
+        static = {o.id for o in self.game.task.static_obstacles}
+        hit: list[str] = []
+        for j in range(a, b):
+            if swept_collide(hull, k, e, table.polys[j: j + 1], table.counts[j: j + 1], table.inflate[j: j + 1],
+                             float(self.margin))[0]:
+                oid = int(table.obstacle_ids[j])
+                name = f"static obstacle {oid}" if oid in static else f"obstacle {oid}"
+                if name not in hit:
+                    hit.append(name)
+        return "meets " + (", ".join(hit) or "an obstacle") + "'s swept occupancy"
+
+    def chord_slack(self, before: np.ndarray, after: np.ndarray, accel: float, steer_rate: float) -> np.ndarray:
+        """(N,) the inflation of the ego's swept areas from ``before`` to ``after`` (N, 5): the KS chord-deviation
+        bound under inputs bounded by ``accel`` and ``steer_rate``, plus the fixed-point rounding and RK4 slack
+        (as the game's ``KSDynamics.chord_bounds``)."""
+        from ..geometry.chord import RK4_SLACK, ks_chord_bound, rear_axle_reach, rounding_slack
+
+        o = self.game.options
+        e = ks_chord_bound(before[:, 3], after[:, 3], before[:, 2], after[:, 2], accel, steer_rate, self.dt,
+                           self.bounds[0], rear_axle_reach(self.length, self.width, self.rear))
+        return np.ascontiguousarray(e + rounding_slack(o.position_resolution, o.angle_resolution, self.length,
+                                                       self.width) + RK4_SLACK, dtype=float)
+
+    def _swept_flags(self, before, after, ts, accel, steer_rate) -> tuple[bool, bool]:
+        pred = self.predicates
+        c0 = pred.corners(*(np.ascontiguousarray(before[:, c]) for c in (0, 1, 4)))
+        c1 = pred.corners(*(np.ascontiguousarray(after[:, c]) for c in (0, 1, 4)))
+        off, col = pred.swept_unsafe(c0, c1, self.chord_slack(before, after, accel, steer_rate), ts)
+        return bool(off[0]), bool(col[0])
 
     def obstacle_at(self, x: float, y: float, th: float, ts: int) -> str:
         """Which obstacles' occupancies at ``ts`` the ego rectangle at (x, y, th) meets (shapely), as text."""

@@ -273,13 +273,18 @@ def _follow(graph: GameGraph, allowed: list[np.ndarray], best: list[np.ndarray])
     return run.qstates, list(run.actions), run.goal_step
 
 
-def _substeps(game: TimedGame, qstates: np.ndarray, actions: list[int], t_first: int) -> np.ndarray:
-    """Real KS states (n * k, 5) at every scenario time step of the periods played from ``t_first``."""
-    out = []
+def _substeps(game: TimedGame, qstates: np.ndarray, actions: list[int], t_first: int) -> tuple[np.ndarray, np.ndarray]:
+    """Real KS states (n * k, 5) at every scenario time step of the periods played from ``t_first``, and the
+    inputs held over the step ending at each (n * k, 2): |acceleration|, |steering rate|."""
+    out, held = [], []
+    inputs = np.asarray(game.dynamics.inputs, dtype=float)
     for j, a in enumerate(actions):
         tr = game.successors(qstates[j][None, :], t_first + j, keep_sub=True)
         out.append(np.asarray(tr.sub[0, a, 0]))
-    return np.concatenate(out) if out else np.zeros((0, 5))
+        held.append(np.tile(np.abs(inputs[a, ::-1]), (len(out[-1]), 1)))
+    if not out:
+        return np.zeros((0, 5)), np.zeros((0, 2))
+    return np.concatenate(out), np.concatenate(held)
 
 
 def _steering_rates(options: GameOptions, task: PlanningTask, v: float, ropts: RecedingOptions,
@@ -501,6 +506,7 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
     ts = t0
     states = [base.ego_real(q[None, :])[0]]
     steps = [t0]
+    held = [np.zeros(2)]  # per state: |acceleration|, |steering rate| held over the step that ends in it
     stages: list[StageRecord] = []
     notes: list[str] = []
     pending = None  # (game, qstates, actions, first period index) of the last stage's uncommitted rest
@@ -520,10 +526,11 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
                                                        "velocity": round(float(s[3]), 3),
                                                        "steering_angle": round(float(s[2]), 4)}, level, horizon))
 
-    def append(sub: np.ndarray) -> Optional[int]:
+    def append(sub: np.ndarray, inputs: np.ndarray) -> Optional[int]:
         first = steps[-1] + 1
         for j, row in enumerate(sub):
             states.append(np.asarray(row, float))
+            held.append(np.asarray(inputs[j], float))
             steps.append(first + j)
         if len(sub) == 0:
             return None
@@ -535,7 +542,7 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
         nonlocal q, ts
         man = failsafe.manoeuvre(real, ts)
         notes.append(f"time step {ts}: the fail-safe manoeuvre {man.kind!r} is executed ({len(man.states)} steps)")
-        hit = append(man.states)
+        hit = append(man.states, np.tile(failsafe.inputs_bound(man.kind), (len(man.states), 1)))
         q = dyn.to_fixed(states[-1][None, :])[0] if base.opponents.count == 0 else q
         states[-1] = base.ego_real(q[None, :])[0]  # continue from the rounded standstill, as the game does
         ts = steps[-1]
@@ -624,8 +631,8 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
                 if pending is not None:  # the previous stage's rest ends in a fail-safe terminal state
                     pgame, pqs, pacts, pfirst = pending
                     pending = None
-                    sub = _substeps(pgame, pqs, pacts, pfirst)
-                    goal_ts = append(sub)
+                    sub, sub_inputs = _substeps(pgame, pqs, pacts, pfirst)
+                    goal_ts = append(sub, sub_inputs)
                     q = pqs[-1]
                     states[-1] = pgame.ego_real(q[None, :])[0]
                     ts = steps[-1]
@@ -659,9 +666,9 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
                 verdict = SAFE_NO_GOAL
                 notes.append(f"time step {ts}: the stage's strategy permits no action")
                 break
-            sub = _substeps(game, qs, acts[:n_commit], 0)
+            sub, sub_inputs = _substeps(game, qs, acts[:n_commit], 0)
             s_start = states[-1]
-            hit = append(sub)
+            hit = append(sub, sub_inputs)
             q = qs[n_commit]
             ts = steps[-1]
             pending = (game, qs[n_commit:], acts[n_commit:], n_commit) if n_commit < len(acts) else None
@@ -680,16 +687,18 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
     if verdict == NO_SAFE_PLAN and ropts.failsafe:
         explanation = _explain(failsafe, states[-1], ts, tried if "tried" in locals() else [], ropts, task.dt * k)
         notes.append(explanation["summary"])
-    n = min(len(steps), len(states))  # an interrupt may fall between the two appends
+    n = min(len(steps), len(states), len(held))  # an interrupt may fall between the appends
     arr_steps = np.array(steps[:n], dtype=np.int64)
     arr_states = np.array(states[:n], dtype=float)
+    arr_held = np.array(held[:n], dtype=float)
     if goal_ts is not None:
         keep = arr_steps <= goal_ts
-        arr_steps, arr_states = arr_steps[keep], arr_states[keep]
+        arr_steps, arr_states, arr_held = arr_steps[keep], arr_states[keep], arr_held[keep]
     if Verdict(verdict).safe and len(arr_steps) > 1:
-        # the committed trajectory itself, sample by sample, against the road and every obstacle (followers
-        # too, whatever the rule): what CommonRoad's checker judges
-        bad = failsafe.first_violation(arr_states[1:], arr_steps[1:])
+        # the committed trajectory itself, sample by sample -- and in a continuous-time game between the samples
+        # too, with the inputs held over each step -- against the road and every obstacle (followers too,
+        # whatever the rule): what CommonRoad's checker judges
+        bad = failsafe.first_violation(arr_states[1:], arr_steps[1:], start=arr_states[0], inputs=arr_held[1:])
         if bad is not None:
             verdict = NO_SAFE_PLAN
             notes.append(f"time step {bad[0]}: the committed trajectory is not safe: {bad[1]}"
@@ -714,7 +723,8 @@ def _explain(failsafe: FailSafe, real: np.ndarray, ts: int, tried: list, ropts: 
             still = np.repeat(moving[-1:], max(failsafe.until - ts - len(moving), 0), axis=0) \
                 if int(stop[c]) < samples.shape[1] else np.zeros((0, 5))
             run = np.vstack([moving, still])
-            bad = failsafe.first_violation(run, np.arange(ts + 1, ts + 1 + len(run)))
+            held = np.vstack([np.tile(failsafe.inputs_bound(name), (len(moving), 1)), np.zeros((len(still), 2))])
+            bad = failsafe.first_violation(run, np.arange(ts + 1, ts + 1 + len(run)), start=real, inputs=held)
             if bad is None and not friction[c]:
                 bad = (ts, "the friction circle is exceeded")
             if bad is not None:

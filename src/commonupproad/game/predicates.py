@@ -80,17 +80,20 @@ class Predicates:
         return _paper_collide(np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(th),
                               self.length, self.width, rects, self.threshold)
 
-    def swept_unsafe(self, c0: np.ndarray, c1: np.ndarray, inflate: np.ndarray, time_step: int):
+    def swept_unsafe(self, c0: np.ndarray, c1: np.ndarray, inflate: np.ndarray, time_step: Optional[int]):
         """(offroad, collide) of the ego's swept areas over [time_step, time_step + 1]: rectangles c0 -> c1
         (each (N, 4, 2)) with chord-deviation bounds ``inflate`` (N,), against the swept obstacles and the
-        road (``geometry.swept``)."""
+        road (``geometry.swept``).  ``time_step`` None: against the road only (collide all False)."""
         from ..geometry.swept_batch import swept_unsafe_batch
 
         c0, c1 = np.ascontiguousarray(c0, dtype=float), np.ascontiguousarray(c1, dtype=float)
         inflate = np.array(np.broadcast_to(inflate, (len(c0),)), dtype=float)  # writable: one compiled signature
         r = self.road
         road = (r.bounds, r.x0, r.y0, r.cell, r.nx, r.ny, r.state, r.cell_ptr, r.cell_segs, r.segments, r.tol)
-        polys, counts, grow = self.swept.slice(time_step)
+        if time_step is None:
+            polys, counts, grow = self.swept.polys[:0], self.swept.counts[:0], self.swept.inflate[:0]
+        else:
+            polys, counts, grow = self.swept.slice(time_step)
         return swept_unsafe_batch(c0, c1, inflate, road, polys, counts, grow, float(self.margin))
 
     def _ego_circles(self, x, y, th) -> np.ndarray:

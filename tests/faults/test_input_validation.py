@@ -135,7 +135,7 @@ def test_hostile_queries_give_one_line(query):
 @given(st.text(alphabet="()!-+*/%<>=&|?:xyv0123456789.eE[] AEcontrolmaxunder", max_size=300))
 def test_query_parser_never_fails_internally(text):
     from commonupproad.errors import InputError
-    from commonupproad.query.parser import parse_query
+    from commonupproad.query import parse_query
 
     try:
         parse_query(text)

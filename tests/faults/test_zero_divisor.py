@@ -11,7 +11,7 @@ import pytest
 from commonupproad.engine.explore import explore
 from commonupproad.query.errors import EvaluationError
 from commonupproad.query.expressions import compile_expression
-from commonupproad.query.parser import parse_query
+from commonupproad.query import parse_query
 
 TESTS = Path(__file__).resolve().parents[1]
 for _d in (TESTS, TESTS / "uppaal"):

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from commonupproad.game import GameModel
 from commonupproad.query import UnsupportedQuery, parse_expression
 from commonupproad.query.errors import EvaluationError
-from commonupproad.query import ast as A
+from commonupproad.uppaal.lang import formula as A
 from commonupproad.query.expressions import builtin_property, compile_expression, unparse
 from commonupproad.scenario import load_task
 from commonupproad.scenario.demos import DEMOS

@@ -4,7 +4,7 @@ from pathlib import Path
 import pytest
 
 from commonupproad.query import QuerySyntaxError, parse_expression, parse_query, parse_query_file
-from commonupproad.query import ast as A
+from commonupproad.uppaal.lang import formula as A
 
 SHARED = Path(__file__).resolve().parents[2].parent / "shared"
 
@@ -117,7 +117,7 @@ def test_queries_embedded_in_the_shared_models_parse():
     import xml.etree.ElementTree as ET
 
     count = 0
-    from commonupproad.query.parser import tokenize
+    from commonupproad.uppaal.lang.lexer import tokenize
 
     for f in sorted((SHARED / "uppaal").glob("*/*.xml")):
         for formula in ET.parse(f).getroot().iter("formula"):
@@ -126,3 +126,29 @@ def test_queries_embedded_in_the_shared_models_parse():
                 parse_query(text)
                 count += 1
     assert count >= 30
+
+
+def test_keyword_operators_bind_as_in_uppaal():
+    """``not``/``and``/``or``/``imply`` bind looser than their symbols; ``imply`` is left-associative and
+    looser than ``||``, and a conditional's condition may be an implication."""
+    a, b, c = A.Name(("a",)), A.Name(("b",)), A.Name(("c",))
+    assert parse_expression("not a || b") == A.Unary("!", A.Binary("||", a, b))
+    assert parse_expression("!a || b") == A.Binary("||", A.Unary("!", a), b)
+    assert parse_expression("a imply b imply c") == A.Binary("imply", A.Binary("imply", a, b), c)
+    assert parse_expression("a imply b ? 1 : 2") == A.Conditional(A.Binary("imply", a, b), A.Num(1), A.Num(2))
+    assert parse_expression("- -a") == A.Unary("-", A.Unary("-", a))
+
+
+@pytest.mark.parametrize("text,column,word", [
+    ("E<> x = 1", 7, "end of the query"),
+    ("E<> --x > 0", 5, "side effects"),
+    ("E<> (x := 1) > 0", 8, "side effects"),
+    ("E<> forall (i : int[0,2]) a[i]", 5, "not supported"),
+    ("E<> x' > 0", 6, "not a state property"),
+    ("E<> (a | b)", 8, "'|'"),
+    ("E< > x", 2, "'[]', '<>'"),
+])
+def test_declaration_constructs_a_query_cannot_hold(text, column, word):
+    with pytest.raises(QuerySyntaxError) as info:
+        parse_query(text)
+    assert info.value.column == column and word in str(info.value), str(info.value)

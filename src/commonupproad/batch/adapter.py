@@ -126,7 +126,7 @@ def run_queries(scenario: Path, planning_problem: int, options, s: Settings, tex
     from ..game.options import GameOptions
     from ..game.timed_game import TimedGame
     from ..query import Model
-    from ..query.parser import parse_query_file
+    from ..uppaal.lang.query import parse_query_file
     from ..scenario.loader import load_task
 
     if not isinstance(options, GameOptions):

@@ -19,7 +19,7 @@ from ..errors import InputError, NotFoundError
 from ..engine.explore import Limits
 from ..game.timed_game import TimedGame
 from ..query import Model
-from ..query.parser import parse_query
+from ..uppaal.lang.query import parse_query
 from ..scenario import load_task
 from .cache import ResultCache
 from .start import RULE_VERSION, goal_start, paper_model_start

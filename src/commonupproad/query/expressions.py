@@ -47,7 +47,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from . import ast as A
+from ..uppaal.lang import formula as A
 from .errors import EvaluationError, UnsupportedQuery
 
 _COLLIDE = ("collide()", "dStateEgo.detection.collide")
@@ -437,7 +437,10 @@ def unparse(e: A.Expr, parent: int = 0) -> str:
     if isinstance(e, A.Member):
         return f"{unparse(e.target, 9)}.{e.name}"
     if isinstance(e, A.Unary):
-        return f"{e.op}{unparse(e.operand, 8)}"
+        operand = unparse(e.operand, 8)
+        if e.op in "+-" and operand[:1] in "+-":  # "-(-x)": "--x" is a decrement
+            operand = f"({operand})"
+        return f"{e.op}{operand}"
     if isinstance(e, A.Binary):
         p = _PREC[e.op]
         op = f" {e.op} "

@@ -50,10 +50,10 @@ from ..engine.dp import OptimalStrategy, optimize
 from ..engine.explore import DISALLOWED, GameGraph, Limits, explore
 from ..engine.fixpoint import INCONCLUSIVE, NOT_SATISFIED, SATISFIED, PermissiveStrategy, solve
 from ..engine.verify import verify_under
-from . import ast as A
+from ..uppaal.lang import formula as A
 from .errors import UnsupportedQuery
 from .expressions import CompiledExpr, builtin_property, compile_expression, unparse
-from .parser import parse_query, parse_query_file
+from ..uppaal.lang.query import parse_query, parse_query_file
 
 Strategy = Union[PermissiveStrategy, OptimalStrategy, "LearnedStrategy"]
 

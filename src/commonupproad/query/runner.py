@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from ..errors import InputError
-from . import ast as A
+from ..uppaal.lang import formula as A
 from .model import Model, QueryResult
-from .parser import parse_query, parse_query_file
+from ..uppaal.lang.query import parse_query, parse_query_file
 
 EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
 

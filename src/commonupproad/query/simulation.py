@@ -16,7 +16,7 @@ import numpy as np
 
 from ..engine.fixpoint import SATISFIED
 from ..errors import InputError
-from . import ast as A
+from ..uppaal.lang import formula as A
 from .errors import UnsupportedQuery
 from .expressions import compile_expression, unparse
 

@@ -14,10 +14,11 @@ TYPE_PREFIXES = ("const", "urgent", "broadcast", "meta", "hybrid")
 TYPE_KEYWORDS = ("int", "bool", "double", "clock", "chan", "void", "struct", "scalar")
 
 ASSIGN_OPS = ("=", ":=", "+=", "-=", "*=", "/=", "%=", "&=", "|=", "^=", "<<=", ">>=")
-# binary precedence levels, lowest first
+# UPPAAL's precedence, lowest first: ?: , imply (left), or, and, not (prefix), then the C operators
+# below (the keyword forms bind looser than their symbols: ``not a || b`` is ``!(a || b)``).
 BINARY_LEVELS = [
-    ("||", "or"),
-    ("&&", "and"),
+    ("||",),
+    ("&&",),
     ("|",),
     ("^",),
     ("&",),
@@ -416,36 +417,54 @@ class Parser:
         return lhs
 
     def parse_ternary(self) -> Expr:
-        cond = self.parse_binary(0)
+        cond = self.parse_imply()
         if self.at("?"):
             q = self.next()
             a = self._nest(self.parse_assign)
             self.expect(":", " in conditional expression")
             b = self._nest(self.parse_assign)
             return Expr(q.line, q.col, "ternary", "?", [cond, a, b])
-        if self.at("imply"):
-            q = self.next()
-            rhs = self._nest(self.parse_ternary)
-            return Expr(q.line, q.col, "binary", "imply", [cond, rhs])
         return cond
+
+    def _keyword_chain(self, word: str, op: str, operand) -> Expr:
+        lhs = operand()
+        while self.tok.kind == "kw" and self.tok.text == word:
+            t = self.next()
+            lhs = Expr(t.line, t.col, "binary", op, [lhs, operand()])
+        return lhs
+
+    def parse_imply(self) -> Expr:
+        return self._keyword_chain("imply", "imply", self.parse_or)
+
+    def parse_or(self) -> Expr:
+        return self._keyword_chain("or", "||", self.parse_and)
+
+    def parse_and(self) -> Expr:
+        return self._keyword_chain("and", "&&", self.parse_not)
+
+    def parse_not(self) -> Expr:
+        t = self.tok
+        if t.kind == "kw" and t.text == "not":
+            self.next()
+            return Expr(t.line, t.col, "unary", "!", [self._nest(self.parse_not)])
+        return self.parse_binary(0)
 
     def parse_binary(self, level: int) -> Expr:
         if level >= len(BINARY_LEVELS):
             return self.parse_unary()
         ops = BINARY_LEVELS[level]
         lhs = self.parse_binary(level + 1)
-        while self.tok.kind in ("op", "kw") and self.tok.text in ops:
+        while self.tok.kind == "op" and self.tok.text in ops:
             op = self.next()
             rhs = self.parse_binary(level + 1)
-            text = {"or": "||", "and": "&&"}.get(op.text, op.text)
-            lhs = Expr(op.line, op.col, "binary", text, [lhs, rhs])
+            lhs = Expr(op.line, op.col, "binary", op.text, [lhs, rhs])
         return lhs
 
     def parse_unary(self) -> Expr:
         t = self.tok
-        if t.kind in ("op", "kw") and t.text in ("!", "-", "+", "~", "not"):
+        if t.kind == "op" and t.text in ("!", "-", "+", "~"):
             self.next()
-            return Expr(t.line, t.col, "unary", "!" if t.text == "not" else t.text, [self._nest(self.parse_unary)])
+            return Expr(t.line, t.col, "unary", t.text, [self._nest(self.parse_unary)])
         if t.kind == "op" and t.text in ("++", "--"):
             self.next()
             return Expr(t.line, t.col, "prefix", t.text, [self._nest(self.parse_unary)])

@@ -15,7 +15,7 @@ import sys
 
 from ...engine.deadline import Ticker
 from ...errors import InputError
-from ...query import ast as A
+from ..lang import formula as A
 from .queries import Strategy
 
 

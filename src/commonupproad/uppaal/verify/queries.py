@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 from ...errors import InputError
-from ...query import ast as A
+from ..lang import formula as A
 from ...query.expressions import unparse
 from ...query.model import QueryResult
 from ..evaluate.values import VT

@@ -8,9 +8,9 @@ from typing import Optional, Sequence
 
 from ...engine.deadline import Deadline, Ticker, TimeLimitReached
 from ...errors import InputError
-from ...query import ast as A
+from ..lang import formula as A
 from ...query.model import QueryResult
-from ...query.parser import QuerySyntaxError, parse_query, parse_query_file
+from ..lang.query import QuerySyntaxError, parse_query, parse_query_file
 from . import graph as G
 from .network import Network, build_network
 from .queries import PropertyCompiler, Strategy, UnsupportedQuery

@@ -1,4 +1,5 @@
-"""Abstract syntax of the UPPAAL query subset (immutable dataclasses)."""
+"""Typed syntax of UPPAAL queries and of the state properties in them (immutable dataclasses), as the
+language front end's query grammar (``uppaal.lang.query``) builds them."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field

@@ -76,18 +76,10 @@ MAX_INPUT = 1e3
 
 def _command_started() -> float:
     """``time.perf_counter()`` time at which the command started: the process's start when this process is
-    the ``commonupproad`` command (so a time limit covers interpreter start-up and imports too), else now.
-
-    In the command's own process, the objects alive at exit are also frozen out of the garbage collector
-    (``gc.freeze`` at exit): the interpreter's shutdown then skips collecting them, which saves about a
-    second after a large run -- time the user waits for, past the time limit."""
+    the ``commonupproad`` command (so a time limit covers interpreter start-up and imports too), else now."""
     now = time.perf_counter()
     if Path(sys.argv[0]).name != "commonupproad" or not sys.platform.startswith("linux"):
         return now
-    import atexit
-    import gc
-
-    atexit.register(gc.freeze)
     try:
         import os
 
@@ -268,7 +260,10 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
     receding = RecedingOptions(horizon=rdefault.horizon if stage_horizon is None else stage_horizon,
                                commit=rdefault.commit if commit_steps is None else commit_steps,
                                brake=brake, time_limit=time_limit, rear_end=rear_end).validate()
-    if demo:  # options are valid: only now write anything
+    if demo:  # options are valid, and the folder would not be refused: only now write anything
+        from .outputs import OutputTransaction
+
+        OutputTransaction(out, overwrite=overwrite).check()
         scenario = write_demo(name, prepare_output_dir(out))
     from .progress import Progress
 
@@ -520,10 +515,19 @@ def _inputs(dynamics: str, acc, yaw, steer, current) -> Optional[tuple[tuple[flo
 
 
 def main(argv: Optional[list[str]] = None) -> None:
-    """Console entry point: maps every error to one line on stderr and an exit code."""
+    """Console entry point: maps every error to one line on stderr and an exit code.
+
+    As the process's own entry point (``argv`` None), the objects alive at exit are frozen out of the garbage
+    collector (``gc.freeze`` at exit): the interpreter's shutdown then skips collecting them, which saves
+    about a second after a large run -- time the user waits for."""
     from . import _signals
     from .outputs import abort_all
 
+    if argv is None:
+        import atexit
+        import gc
+
+        atexit.register(gc.freeze)
     saved = _signals.install_command_handlers()
     try:
         _main(argv)

@@ -92,9 +92,7 @@ class OutputTransaction:
         try:
             previous = self._previous_files()
             if previous and not self.overwrite:
-                shown = ", ".join(sorted(previous)[:4]) + (", ..." if len(previous) > 4 else "")
-                raise InputError(f"--out {out} holds the files of another run ({shown}); give --overwrite to "
-                                 "replace them, or choose another folder")
+                raise InputError(self._refusal(previous))
             try:
                 self.staging = Path(tempfile.mkdtemp(dir=out, prefix=PARTIAL_PREFIX))
             except OSError as exc:
@@ -104,6 +102,28 @@ class OutputTransaction:
             raise
         _ACTIVE.append(self)
         return self.staging
+
+    def check(self) -> None:
+        """Raise the InputError :meth:`begin` would raise for the folder (not a directory, another run's files
+        without ``overwrite``, another run writing into it), without creating, locking or writing anything:
+        for a caller that must write an input into the folder before the run begins."""
+        out = self.out
+        if not out.exists():
+            return
+        if not out.is_dir():
+            raise InputError(f"--out {out} exists and is not a directory")
+        self._lock()
+        try:
+            previous = self._previous_files()
+            if previous and not self.overwrite:
+                raise InputError(self._refusal(previous))
+        finally:
+            self._unlock()
+
+    def _refusal(self, previous: set[str]) -> str:
+        shown = ", ".join(sorted(previous)[:4]) + (", ..." if len(previous) > 4 else "")
+        return (f"--out {self.out} holds the files of another run ({shown}); give --overwrite to replace them, "
+                "or choose another folder")
 
     def _check_inputs(self) -> None:
         for src in self.inputs:

@@ -94,6 +94,29 @@ def test_a_locked_folder_is_refused(tmp_path):
         first.abort()
 
 
+def test_check_refuses_as_begin_does_and_writes_nothing(tmp_path):
+    missing = tmp_path / "missing"
+    OutputTransaction(missing).check()  # a folder still to be made is no refusal
+    assert not missing.exists()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "solution.xml").write_text("<a/>")
+    with pytest.raises(InputError, match="another run"):
+        OutputTransaction(out).check()
+    OutputTransaction(out, overwrite=True).check()
+    first = OutputTransaction(out, overwrite=True)
+    first.begin()
+    try:
+        with pytest.raises(InputError, match="another run is writing"):
+            OutputTransaction(out, overwrite=True).check()
+    finally:
+        first.abort()
+    assert sorted(p.name for p in out.iterdir()) == ["solution.xml"]
+    (tmp_path / "file").write_text("")
+    with pytest.raises(InputError, match="not a directory"):
+        OutputTransaction(tmp_path / "file").check()
+
+
 def test_write_text_atomic_leaves_no_temporary(tmp_path):
     p = write_text_atomic(tmp_path / "a.txt", "x" * 1000)
     assert p.read_text() == "x" * 1000 and [q.name for q in tmp_path.iterdir()] == ["a.txt"]
@@ -116,6 +139,15 @@ def test_plan_refuses_its_own_output_as_input_and_another_runs_folder(tmp_path):
     own = _plan([str(out / "scenario_with_plan.xml"), "--out", str(out), "--overwrite", *FAST])
     assert own.returncode == 2 and "own input" in own.stderr, own.stderr
     assert assert_consistent(out, before) == "unchanged"
+
+
+def test_a_refused_demo_writes_nothing(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "report.json").write_text("{}")  # another run's file
+    refused = _plan(["--demo", "--out", str(out), *FAST])
+    assert refused.returncode == 2 and "--overwrite" in refused.stderr, refused.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["report.json"]  # no demo scenario written into it
 
 
 @pytest.mark.slow

@@ -183,10 +183,10 @@ def _wrapper(fn, params):
     return call
 
 
-def memoise(ns: dict, scopes: list[Scope]) -> list[str]:
-    """Wrap the stateless functions that state-dependent code calls and that loop or call others
-    (cheap ones are not worth a lookup; the callees of a wrapped function are reached through it).
-    Returns the python names wrapped."""
+def _entries(scopes: list[Scope]) -> tuple[dict, list]:
+    """(every stateless function by python name, the ones worth wrapping): those that state-dependent
+    code calls and that loop or call others (cheap ones are not worth a lookup; the callees of a
+    wrapped function are reached through it)."""
     memo: dict = {}
     funcs = {}
     for scope in scopes:
@@ -203,15 +203,41 @@ def memoise(ns: dict, scopes: list[Scope]) -> list[str]:
             c = scope.lookup(name)
             if c is not None and c.kind == "func" and c.decl is not None and stateless(c, memo):
                 wanted[c.py] = c
-    done = []
+    entries = []
     for py, c in wanted.items():
         ids, calls = [], []
         _walk(c.decl.body, ids, calls)
         if not _loops(c.decl.body) and len(calls) < 2:
             continue
-        ns[py] = _wrapper(ns[py], c.params)
-        done.append(py)
-    return done
+        entries.append(py)
+    pure = {py: s for py, (s, _) in funcs.items() if stateless(s, memo)}
+    return pure, entries
+
+
+def memoise(ns: dict, scopes: list[Scope]) -> list[str]:
+    """Wrap the stateless functions that state-dependent code calls and that loop or call others.
+    Returns the python names wrapped."""
+    pure, entries = _entries(scopes)
+    for py in entries:
+        ns[py] = _wrapper(ns[py], pure[py].params)
+    return entries
+
+
+def install_kernels(ns: dict, scopes: list[Scope], module, budget=None):
+    """Replace the stateless functions :func:`memoise` would wrap by native kernels where they qualify
+    (:mod:`commonupproad.uppaal.evaluate.native`; each falls back to its generated Python on any
+    failed check).  ``budget``: CPU seconds of reference code before a kernel is used (see
+    :func:`~commonupproad.uppaal.evaluate.native.compile_native`).  Returns what was built (None when
+    no function qualifies)."""
+    from ..evaluate.native import compile_native
+
+    pure, entries = _entries(scopes)
+    if not entries:
+        return None
+    built = compile_native(module, pure, entries, budget)
+    for py, w in built.wrappers.items():
+        ns[py] = w
+    return built
 
 
 def _loops(node) -> bool:

@@ -128,6 +128,9 @@ class Network:
         self._pack = self._unpack = self._delay = None
         self.has_clocks = False
         self.builder = None
+        self.kernels = None  # evaluate.native.NativeFunctions, or None
+        self.native: list = []  # python names of the functions that may run as kernels
+        self.memoised: list = []
         self.cost = None  # (python name of a hybrid clock, rate functions per (process, location)) or None
 
     # ------------------------------------------------------------------ layout
@@ -339,7 +342,9 @@ def _clk(v: float) -> int:
 
 # ======================================================================= building
 class _Builder:
-    def __init__(self, source, extra_clock_constants=()):
+    def __init__(self, source, extra_clock_constants=(), native: bool = True, native_budget=None):
+        self.native = native
+        self.native_budget = native_budget
         self.path = os.fspath(source) if isinstance(source, os.PathLike) or not str(source).lstrip().startswith(
             "<") else "model"
         try:
@@ -413,8 +418,11 @@ class _Builder:
         # clock constants: guards and invariants were checked while compiling them
         net.clock_bound = max(self.constants, default=0)
         net.builder = self
-        from .memo import memoise
-        net.memoised = memoise(net.ns, [ev._global] + [p.scope for p in net.processes])
+        from .memo import install_kernels, memoise
+        scopes = [ev._global] + [p.scope for p in net.processes]
+        net.kernels = install_kernels(net.ns, scopes, self.module, self.native_budget) if self.native else None
+        net.native = sorted(net.kernels.wrappers) if net.kernels is not None else []
+        net.memoised = memoise(net.ns, scopes)
         net.compile_layout(variables)
         locs = [p.init for p in net.processes]
         try:
@@ -827,7 +835,10 @@ def _deriv_of(e: Expr) -> Optional[Expr]:
     return None
 
 
-def build_network(source, clock_constants=()) -> Network:
+def build_network(source, clock_constants=(), native: bool = True, native_budget=None) -> Network:
     """Compile an UPPAAL XML model (path or text).  ``clock_constants``: integer constants the queries
-    compare clocks with (they raise the clock ceiling)."""
-    return _Builder(source, clock_constants).build()
+    compare clocks with (they raise the clock ceiling).  ``native``: run the stateless functions that
+    qualify as numba kernels once they have cost ``native_budget`` CPU seconds in generated Python
+    (None: the default of :func:`~commonupproad.uppaal.evaluate.native.compile_native`; 0: at once);
+    False: only the generated Python."""
+    return _Builder(source, clock_constants, native, native_budget).build()

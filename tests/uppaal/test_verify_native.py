@@ -1,0 +1,198 @@
+"""Native (numba) kernels of the model's stateless functions against their generated Python.
+
+The generated Python is the reference: a kernel must give the same result, leave the same values in
+its reference parameters and fail where the reference fails; a network whose kernels run from the
+first call must explore the same graph as one without kernels.
+"""
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from commonupproad.uppaal.evaluate.runtime import EvaluationError
+from commonupproad.uppaal.verify import Limits, build_network, explore
+from commonupproad.uppaal.verify.verifier import Verifier, read_queries
+
+from test_verify import nta, template
+
+PAPER = Path(__file__).resolve().parents[2].parent / "shared" / "uppaal" / "paper-exp1"
+PAPER_MODELS = sorted(PAPER.glob("*_generated_lanelet.xml")) if PAPER.is_dir() else []
+
+# a road-test-like function: loops over a constant table, integer geometry, a reference parameter
+DECL = """
+const int N = 4;
+typedef struct { int x; int y; } P;
+const P BOX[N] = {{0, 0}, {40, 0}, {40, 30}, {0, 30}};
+int[-100, 100] px = 0;
+int[-100, 100] py = 0;
+int cross(P a, P b, P c) { return (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x); }
+bool inside(P p, int &amp;sides) {
+  int i; int s = 0;
+  for (i = 0; i &lt; N; i++) { if (cross(BOX[i], BOX[(i + 1) % N], p) &gt;= 0) s++; }
+  sides = s;
+  return s == N;
+}
+int score(int a[3], int k) {
+  int i; int s = 0;
+  for (i = 0; i &lt; 3; i++) s += a[i] * k / (i + 1);
+  return s % 7;
+}
+bool step_ok(int dx, int dy) {
+  P q = {px + dx, py + dy}; int sides = 0; int a[3] = {px, py, dx};
+  return inside(q, sides) &amp;&amp; score(a, dy + 2) != 3;
+}
+void step(int dx, int dy) { px += dx; py += dy; }
+"""
+
+
+def _model() -> str:
+    t = template("P", [("a", "A")], [("a", "a", {"select": "dx : int[-7,7], dy : int[-7,7]",
+                                                 "guard": "step_ok(dx, dy)", "assignment": "step(dx, dy)"})],
+                 "a")
+    return nta(DECL, t, "system P;")
+
+
+def _values(t):
+    """A hypothesis strategy of values of the evaluator's type ``t`` (nested lists)."""
+    if t.kind == "array":
+        return st.lists(_values(t.elem), min_size=t.size, max_size=t.size)
+    if t.kind == "struct":
+        return st.tuples(*[_values(ft) for _, ft in t.fields]).map(list)
+    if t.kind == "bool":
+        return st.booleans()
+    lo, hi = max(t.lo, -2 ** 31), min(t.hi, 2 ** 31 - 1)
+    return st.one_of(st.integers(-50, 50).filter(lambda v: lo <= v <= hi), st.integers(lo, hi))
+
+
+def _args(params):
+    """Strategy of argument lists in the generated calling convention (a scalar reference is a
+    one-element container and its index)."""
+    parts = []
+    for _, pt, ref in params:
+        if ref and pt.scalar:
+            parts.append(_values(pt).map(lambda v: [[v], 0]))
+        else:
+            parts.append(_values(pt).map(lambda v: [v]))
+    return st.tuples(*parts).map(lambda xs: [a for x in xs for a in x])
+
+
+def _outcome(fn, args):
+    try:
+        return ("ok", fn(*args), args)
+    except EvaluationError as e:
+        return ("error", str(e), args)
+
+
+def _check_wrapper(w, params, args):
+    w.mode[0] = 1
+    ref = _outcome(w.__wrapped__, copy.deepcopy(args))
+    nat = _outcome(w, copy.deepcopy(args))
+    assert nat == ref
+
+
+def test_qualifying_functions_get_kernels():
+    net = build_network(_model(), native_budget=0)
+    assert net.native == ["f_inside", "f_score"]  # step_ok reads the state: no kernel, no memo
+    assert net.kernels.compiled == ["f_cross", "f_inside", "f_score"]
+
+
+_NET: list = []
+
+
+def _shared_net():
+    if not _NET:
+        _NET.append(build_network(_model(), native_budget=0))
+    return _NET[0]
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_kernel_equals_reference_on_random_arguments(data):
+    net = _shared_net()
+    funcs = {py: s for py, s in _syms(net).items() if py in net.kernels.compiled}
+    for py, s in sorted(funcs.items()):
+        w = _wrapper_for(net, py, s)
+        _check_wrapper(w, s.params, data.draw(_args(s.params), label=py))
+
+
+def _syms(net):
+    out = {}
+    for scope in [net.global_scope] + [p.scope for p in net.processes]:
+        for s in scope.names.values():
+            if getattr(s, "kind", None) == "func" and s.decl is not None:
+                out[s.py] = s
+    return out
+
+
+_WRAPPERS: dict = {}
+
+
+def _wrapper_for(net, py, sym):
+    """The installed wrapper of an entry function, or one built for an inner kernel."""
+    if py in net.kernels.wrappers:
+        return net.kernels.wrappers[py]
+    key = (id(net.kernels.kernels[py]), py)
+    if key not in _WRAPPERS:
+        from commonupproad.uppaal.evaluate import native
+
+        built = native.compile_native(net.builder.module, {p: s for p, s in _syms(net).items()
+                                                           if p in net.kernels.compiled}, [py], budget=0)
+        _WRAPPERS[key] = built.wrappers[py]
+    return _WRAPPERS[key]
+
+
+def test_graph_with_kernels_equals_reference_graph():
+    xml = _model()
+    g_ref = explore(build_network(xml, native=False))
+    net = build_network(xml, native_budget=0)
+    g_nat = explore(net)
+    assert g_nat.states == g_ref.states and g_nat.succ == g_ref.succ
+    assert len(g_ref) > 50
+    assert net.kernels.kernels["f_inside"].signatures and net.kernels.kernels["f_score"].signatures
+
+
+def test_failed_check_falls_back_to_the_reference_error():
+    """An out-of-range int in a kernel runs the reference, which reports UPPAAL's error."""
+    net = build_network(_model(), native_budget=0)
+    s = _syms(net)["f_score"]
+    w = _wrapper_for(net, "f_score", s)
+    args = [[2 ** 31 - 1, 2 ** 31 - 1, 5], 7]
+    assert _outcome(w, copy.deepcopy(args)) == _outcome(w.__wrapped__, copy.deepcopy(args))
+    assert _outcome(w, args)[0] == "error"
+
+
+def _same_prefix(path: Path, budget: int) -> None:
+    g_ref = explore(build_network(path, native=False), Limits(max_states=budget))
+    net = build_network(path, native_budget=0)
+    g_nat = explore(net, Limits(max_states=budget))
+    assert g_nat.states == g_ref.states and g_nat.succ == g_ref.succ
+    if net.kernels is not None and net.kernels.wrappers:
+        assert any(k.signatures for k in net.kernels.kernels.values())
+
+
+@pytest.mark.skipif(not PAPER_MODELS, reason=f"paper models not found under {PAPER}")
+def test_paper_ramp_graph_prefix_with_kernels_equals_reference():
+    _same_prefix(next(p for p in PAPER_MODELS if p.name.startswith("ZAM_Ramp")), 400)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", PAPER_MODELS or [pytest.param(None, marks=pytest.mark.skip(
+    reason=f"paper models not found under {PAPER}"))], ids=[p.name.split("_generated")[0] for p in PAPER_MODELS]
+    or ["none"])
+def test_paper_graph_prefixes_with_kernels_equal_reference(path):
+    _same_prefix(path, 1500)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not PAPER_MODELS, reason=f"paper models not found under {PAPER}")
+def test_paper_ramp_verdicts_and_states_with_and_without_kernels():
+    path = next(p for p in PAPER_MODELS if p.name.startswith("ZAM_Ramp"))
+    qs = read_queries(PAPER / "query_exp1.q")[:2]
+    ref = Verifier(path, network=build_network(path, native=False)).run(qs)
+    qs = read_queries(PAPER / "query_exp1.q")[:2]
+    nat = Verifier(path, network=build_network(path, native_budget=0)).run(qs)
+    assert [(r.verdict, r.states) for r in nat] == [(r.verdict, r.states) for r in ref]

@@ -159,80 +159,32 @@ def run_ours(path: Path, timeout: float, time_limit: float = 120.0) -> dict:
 
 
 def run_peer(path: Path, timeout: float, max_steps: int = 400, time_limit: float = 30.0) -> dict:
-    """commonroad-reactive-planner's own replanning loop (its default configuration) on the same file."""
-    import copy
-    import logging
-
+    """commonroad-reactive-planner's own replanning loop (its default configuration) on the same file, through
+    the one driver of ``commonupproad.critical.planners.reactive`` (its trajectory starts with the initial state),
+    judged as a KS trajectory of the BMW 320i (CommonRoad vehicle type 2), the vehicle it plans for."""
     try:
-        import commonupproad._clcs  # noqa: F401  (fork-safe commonroad-clcs, before the route planner loads it)
-        from commonroad_route_planner.route_planner import RoutePlanner
-        from commonroad_route_planner.reference_path_planner import ReferencePathPlanner
-        from commonroad_rp.reactive_planner import ReactivePlanner
-        from commonroad_rp.utility.config import ReactivePlannerConfiguration
-        from commonroad_rp.utility.evaluation import create_full_solution_trajectory, create_planning_problem_solution
+        import commonroad_rp  # noqa: F401
     except ImportError as exc:
         return {"skipped": f"commonroad-reactive-planner not installed ({exc.name}); pip install -e '.[bench]'"}
-    logging.getLogger("RP_LOGGER").setLevel(logging.ERROR)
+    from commonupproad.critical.planners import NoTrajectory, reactive, solution_of
+    from commonupproad.scenario.loader import read_scenario
+
     t = time.perf_counter()
     try:
-        config = ReactivePlannerConfiguration()
-        from commonupproad.scenario.loader import read_scenario
-
         scenario, problems = read_scenario(path)
         pp = next(iter(problems.planning_problem_dict.values()))
-        config.update(scenario=scenario, planning_problem=pp)
-        routes = RoutePlanner(scenario.lanelet_network, pp, logging_level=logging.ERROR).plan_routes()
-        ref = ReferencePathPlanner(scenario.lanelet_network, pp, routes,
-                                   logging_level=logging.ERROR).plan_shortest_reference_path().reference_path
-        from commonroad_rp.utility.utils_coordinate_system import create_coordinate_system
-
-        planner = ReactivePlanner(config)
-        # set_reference_path(ref) passes no CLCS parameters, which commonroad-clcs 2025.2 rejects; the
-        # planner's own helper builds the coordinate system with its default parameters
-        planner.set_reference_path(coordinate_system=create_coordinate_system(ref))
-        goal_v = [s.velocity for s in pp.goal.state_list if s.has_value("velocity")]
-        desired = (goal_v[0].start + goal_v[0].end) / 2 if goal_v else pp.initial_state.velocity
-        reason = ""
-        steps = 0
-        freq = config.planning.replanning_frequency  # its own replanning loop (run_planner.py)
-        optimal, idx = None, 0
-        while not planner.goal_reached() and steps < max_steps:
-            if time.perf_counter() - t > time_limit:
-                reason = f"stopped by the benchmark's time limit of {time_limit:g} s"
-                break
-            if steps % freq == 0:
-                planner.set_desired_velocity(desired_velocity=desired, current_speed=planner.x_0.velocity)
-                optimal = planner.plan()
-                if not optimal:
-                    reason = "no feasible collision-free trajectory sampled"
-                    break
-                idx = 1
-            else:
-                idx += 1
-            planner.record_state_and_input(optimal[0].state_list[idx])
-            planner.reset(initial_state_cart=planner.record_state_list[-1],
-                          initial_state_curv=(optimal[1][idx], optimal[2][idx]),
-                          collision_checker=planner.collision_checker, coordinate_system=planner.coordinate_system)
-            steps += 1
-        seconds = time.perf_counter() - t
-        states = planner.record_state_list
-        xy = np.array([s.position for s in states])
-        out = {"seconds": seconds, "length": _path_length(xy), "duration": (len(states) - 1) * scenario.dt}
-        if not planner.goal_reached():
-            out.update(success=False, reason=reason or f"goal not reached within {max_steps} steps")
-            return out
-        traj = create_full_solution_trajectory(config, copy.deepcopy(states))
-        first, init = traj.state_list[0], pp.initial_state
-        for attr in init.attributes:  # glue: its first state *is* the initial state (the rear-axle round
-            if hasattr(first, attr):  # trip and its derived yaw rate / acceleration drift slightly)
-                setattr(first, attr, copy.deepcopy(getattr(init, attr)))
-        solution = create_planning_problem_solution(config, traj, scenario, pp)
-        ok, why = _valid(path, pp.planning_problem_id, solution, timeout)
-        out.update(success=ok, reason=why)
-        return out
+        traj = reactive(scenario, pp, max_steps=max_steps, time_limit=time_limit)
+    except NoTrajectory as exc:
+        return {"seconds": time.perf_counter() - t, "success": False, "reason": str(exc)}
     except Exception as exc:  # noqa: BLE001 - the peer's failures are reported, not raised
         return {"seconds": time.perf_counter() - t, "success": False,
                 "reason": f"{type(exc).__name__}: {str(exc).strip()[:80]}"}
+    seconds = time.perf_counter() - t
+    xy = np.array([s.position for s in traj.state_list])
+    out = {"seconds": seconds, "length": _path_length(xy), "duration": (len(traj.state_list) - 1) * scenario.dt}
+    ok, why = _valid(path, pp.planning_problem_id, solution_of(scenario, pp, traj), timeout)
+    out.update(success=ok, reason=why)
+    return out
 
 
 def run_peer_isolated(path: Path, timeout: float, time_limit: float, grace: float = 30.0) -> dict:

@@ -293,3 +293,28 @@ def test_retries_the_clock_cuts_short_are_reported(tmp_path, monkeypatch):
     cut = plan_receding(task, route=route, ropts=RecedingOptions(**few))
     assert len(calls) == 2 and cut.verdict == SAFE_NO_GOAL and cut.limited_by == "time limit"
     assert "cut short by the time limit" in cut.notes[0]
+
+
+def test_steering_rates_from_the_curvature_ahead(tmp_path):
+    """With curve_periods, the stage's rate turns the steering angle into the one the route's curve needs."""
+    from commonupproad.engine.receding import _curve_rate, _steering_rates
+    from commonupproad.scenario.route import Route
+
+    opts = preset("default")
+    task = load_task(straight_road(tmp_path / "r.xml", 60.0, 5.0, (40.0, 50.0), (0, 40)))
+    period = opts.period_steps * task.dt
+    a = np.linspace(0.0, np.pi / 2, 200)
+    curve = Route((1,), np.vstack([[[-30.0, 0.0]], np.stack([15 * np.sin(a), 15 - 15 * np.cos(a)], axis=1)]),
+                  "regular", None)
+    real = np.array([-30.0, 0.0, 0.0, 10.0, 0.0])
+    need = np.arctan(task.ego.vehicle.wheelbase / 15.0)
+    assert _curve_rate(task, curve, real, 10.0, period) == pytest.approx(0.0, abs=1e-9)  # still straight ahead
+    assert _curve_rate(task, curve, real, 40.0, period) == pytest.approx(need / period, rel=0.05)
+    assert _curve_rate(task, None, real, 40.0, period) == 0.0
+    speed_only = _steering_rates(opts, task, 10.0, RecedingOptions(), 0, curve, real)
+    r_max = float(np.max(np.abs(np.asarray(opts.inputs)[:, 0])))
+    near = np.array([-5.0, 0.0, 0.0, 10.0, 0.0])  # the curve within the stage's reach
+    both = _steering_rates(opts, task, 10.0, RecedingOptions(curve_periods=1.0), 0, curve, near)
+    assert speed_only[-1] < both[-1] == pytest.approx(min(r_max, need / period), abs=2e-3)
+    with pytest.raises(InputError):
+        RecedingOptions(curve_periods=0.0).validate()

@@ -69,3 +69,42 @@ def test_advisory_speed_slows_for_a_curve_ahead():
     # monotone non-increasing towards the curve on the straight
     s = np.linspace(0.0, 195.0, 50)
     assert (np.diff(route.advisory_speed(s, lateral=a_lat, decel=decel)) <= 1e-9).all()
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(2, 60), st.integers(1, 200), st.floats(0.05, 80.0),
+       st.floats(0.1, 30.0))
+def test_locate_on_polyline_is_shapelys_projection(seed, m, n, spread, step):
+    """The pruned nearest-segment search gives shapely's line_locate_point and distance on the whole path."""
+    from commonupproad.scenario.route import locate_on_polyline
+
+    rng = np.random.default_rng(seed)
+    path = np.cumsum(rng.normal(size=(m, 2)) * step, axis=0)
+    if np.hypot(*np.diff(path, axis=0).T).min() < 1e-6:
+        return
+    centre = path[rng.integers(m)]
+    x, y = centre[0] + rng.normal(size=n) * spread, centre[1] + rng.normal(size=n) * spread
+    line, pts = shapely.LineString(path), shapely.points(x, y)
+    s, lat = locate_on_polyline(path, x, y)
+    np.testing.assert_allclose(lat, shapely.distance(line, pts), atol=1e-9)
+    # the arc length may differ only where two parts of the path are equally near (then both are nearest)
+    s_ref = shapely.line_locate_point(line, pts)
+    at = shapely.line_interpolate_point(line, s)
+    np.testing.assert_allclose(shapely.distance(at, pts), lat, atol=1e-7)
+    assert np.mean(np.abs(s - s_ref) < 1e-6) > 0.95
+
+
+def test_signed_curvature_of_a_circle():
+    """A left arc of radius 20 m has curvature +1/20, the same arc driven clockwise -1/20; straight: 0."""
+    a = np.linspace(0.0, np.pi, 400)
+    left = Route((1,), np.stack([20 * np.sin(a), 20 - 20 * np.cos(a)], axis=1), "regular", None)
+    right = Route((1,), np.stack([20 * np.sin(a), -20 + 20 * np.cos(a)], axis=1), "regular", None)
+    mid = np.linspace(5.0, left.length - 5.0, 20)
+    np.testing.assert_allclose(left.curvature(mid), 1 / 20, rtol=0.02)
+    np.testing.assert_allclose(right.curvature(mid), -1 / 20, rtol=0.02)
+    line = Route((1,), np.array([[0.0, 0.0], [50.0, 0.0]]), "regular", None)
+    np.testing.assert_allclose(line.curvature([10.0, 25.0]), 0.0, atol=1e-12)

@@ -96,6 +96,12 @@ def reactive(scenario, planning_problem, max_steps: int = 400, time_limit: float
     config = ReactivePlannerConfiguration()
     pp = planning_problem
     config.update(scenario=scenario, planning_problem=pp)
+    # its kinematic check in one process: the same check, without forking a pool of 6 workers per plan() call
+    # (on a machine with few cores the pool made every call several times slower)
+    config.debug.multiproc = False
+    if abs(config.planning.dt - scenario.dt) > 1e-12:  # its time step is the scenario's (default 0.1 s)
+        config.planning.dt = float(scenario.dt)
+        config.planning.planning_horizon = config.planning.dt * config.planning.time_steps_computation
     routes = RoutePlanner(scenario.lanelet_network, pp, logging_level=logging.ERROR).plan_routes()
     ref = ReferencePathPlanner(scenario.lanelet_network, pp, routes,
                                logging_level=logging.ERROR).plan_shortest_reference_path().reference_path
@@ -104,6 +110,9 @@ def reactive(scenario, planning_problem, max_steps: int = 400, time_limit: float
     goal_v = [s.velocity for s in pp.goal.state_list if s.has_value("velocity")]
     desired = (goal_v[0].start + goal_v[0].end) / 2 if goal_v else pp.initial_state.velocity
     freq = config.planning.replanning_frequency
+    # the recorded trajectory starts with the initial state (its own run_planner.py records it first): without
+    # it the solution would start one time step late
+    planner.record_state_and_input(planner.x_0)
     optimal, idx, steps = None, 0, 0
     while not planner.goal_reached() and steps < max_steps:
         if time.perf_counter() - t > time_limit:
@@ -112,7 +121,12 @@ def reactive(scenario, planning_problem, max_steps: int = 400, time_limit: float
             planner.set_desired_velocity(desired_velocity=desired, current_speed=planner.x_0.velocity)
             optimal = planner.plan()
             if not optimal:
-                raise NoTrajectory("no feasible collision-free trajectory sampled")
+                reasons = ", ".join(f"{k} {v}" for k, v in planner.infeasible_reason_dict.items() if v)
+                raise NoTrajectory(f"no feasible collision-free trajectory sampled at time step "
+                                   f"{planner.x_0.time_step} (of {planner.total_count_samples} samples: "
+                                   f"{planner.infeasible_count_kinematics} kinematically infeasible"
+                                   f"{' (' + reasons + ')' if reasons else ''}, "
+                                   f"{planner.infeasible_count_collision} in collision)")
             idx = 1
         else:
             idx += 1

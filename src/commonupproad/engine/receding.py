@@ -87,6 +87,10 @@ class RecedingOptions:
     #: (up to the preset's) whose one-period steering change moves the lateral acceleration by at most
     #: ``lateral_step`` m/s^2 at the stage's speed; None keeps the preset's actions
     lateral_step: Optional[float] = 3.0
+    #: steering rates chosen from the curvature ahead as well: with a route, the stage's rate ``r`` is at least
+    #: the one that turns the current steering angle into the angle the route's curvature needs anywhere the
+    #: stage can reach, within ``curve_periods`` periods (capped at the preset's rate); None: speed only
+    curve_periods: Optional[float] = None
     #: an extra braking action (m/s^2) added to the preset's accelerations in every stage; None: none
     hard_brake: Optional[float] = 6.0
     #: time steps before the goal opens at which to aim to arrive, when the goal admits standing still
@@ -143,6 +147,8 @@ class RecedingOptions:
             raise InputError(f"retry_horizons must be non-negative (got {self.retry_horizons})")
         if self.retry_states < 0 or (self.retry_time is not None and self.retry_time < 0):
             raise InputError("retry_states and retry_time must be non-negative")
+        if self.curve_periods is not None and not self.curve_periods > 0:
+            raise InputError(f"curve_periods must be positive or None (got {self.curve_periods})")
         if not 0 < self.schedule_slack <= 1:
             raise InputError(f"schedule_slack must be in (0, 1] (got {self.schedule_slack})")
         if self.max_plan_steps < 1 or self.time_limit <= 0:
@@ -287,13 +293,28 @@ def _substeps(game: TimedGame, qstates: np.ndarray, actions: list[int], t_first:
     return np.concatenate(out), np.concatenate(held)
 
 
+def _curve_rate(task: PlanningTask, route: Optional[Route], real: Optional[np.ndarray], reach: float,
+                seconds: float) -> float:
+    """The steering rate (rad/s) that turns the steering angle of the KS state ``real`` into the angle
+    ``atan(wheelbase * curvature)`` of the route anywhere within ``reach`` m ahead, in ``seconds`` (0 without a
+    route or a state)."""
+    if route is None or real is None or seconds <= 0:
+        return 0.0
+    s0 = float(route.locate(np.array([real[0]]), np.array([real[1]]))[0][0])
+    s = np.arange(s0, s0 + max(reach, 0.0) + 0.5, 0.5)
+    delta = np.arctan(task.ego.vehicle.wheelbase * route.curvature(s))
+    return float(np.max(np.abs(delta - float(real[2])))) / seconds
+
+
 def _steering_rates(options: GameOptions, task: PlanningTask, v: float, ropts: RecedingOptions,
-                    level: int) -> Optional[tuple[float, ...]]:
+                    level: int, route: Optional[Route] = None,
+                    real: Optional[np.ndarray] = None) -> Optional[tuple[float, ...]]:
     """Steering rates of a stage at escalation ``level`` (None: the level adds nothing new).
 
-    Level 0: ``-r, 0, +r`` with ``r`` the speed-adaptive rate (see ``lateral_step``); level 1 (a stage
-    without a strategy is solved again with it): ``0, +-r, +-3r, +-r_max``, capped at the preset's
-    ``r_max`` -- enough to swerve or to take a tight curve at speed.
+    Level 0: ``-r, 0, +r`` with ``r`` the speed-adaptive rate (see ``lateral_step``), raised to the rate the
+    route's curvature ahead needs (see ``curve_periods``, :func:`_curve_rate`; ``real`` is the stage's KS
+    start state); level 1 (a stage without a strategy is solved again with it): ``0, +-r, +-3r, +-r_max``,
+    capped at the preset's ``r_max`` -- enough to swerve or to take a tight curve at speed.
     """
     inputs = np.asarray(options.inputs, dtype=float)
     r_max = float(np.max(np.abs(inputs[:, 0])))
@@ -301,6 +322,9 @@ def _steering_rates(options: GameOptions, task: PlanningTask, v: float, ropts: R
     if ropts.lateral_step is not None and v >= 1e-3:
         period = options.period_steps * task.dt
         r = min(r_max, ropts.lateral_step * task.ego.vehicle.wheelbase / (v * v * period))
+        if ropts.curve_periods is not None and r < r_max:
+            reach = v * period * (ropts.horizon + 1)  # about what the stage can drive
+            r = max(r, min(r_max, _curve_rate(task, route, real, reach, ropts.curve_periods * period)))
         r = max(round(r, 3), 0.001)
     if level == 0:
         return (-r, 0.0, r)
@@ -311,14 +335,15 @@ def _steering_rates(options: GameOptions, task: PlanningTask, v: float, ropts: R
 
 
 def _stage_options(options: GameOptions, task: PlanningTask, v: float, ropts: RecedingOptions,
-                   level: int = 0) -> Optional[GameOptions]:
+                   level: int = 0, route: Optional[Route] = None,
+                   real: Optional[np.ndarray] = None) -> Optional[GameOptions]:
     """The stage's action set: the preset's accelerations (plus ``hard_brake``) times the steering rates of
     :func:`_steering_rates` at ``level``; None at level 0 when that is the preset's own action set."""
     inputs = np.asarray(options.inputs, dtype=float)
     accs = sorted(set(float(a) for a in inputs[:, 1]))
     if ropts.hard_brake is not None and -ropts.hard_brake not in accs:
         accs = sorted(accs + [-float(ropts.hard_brake)])
-    rates = _steering_rates(options, task, v, ropts, level)
+    rates = _steering_rates(options, task, v, ropts, level, route, real)
     if rates is None:
         return None
     r_max = float(np.max(np.abs(inputs[:, 0])))
@@ -567,7 +592,7 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
             level, ok = 0, False
             tried = []
             for level, extra in ((0, 0),) + tuple(ropts.escalation):  # richer stages while one has no strategy
-                stage_opts = _stage_options(options, task, float(states[-1][3]), ropts, level)
+                stage_opts = _stage_options(options, task, float(states[-1][3]), ropts, level, route, states[-1])
                 if level > 0 and stage_opts is None:
                     continue
                 h = ropts.horizon + extra

@@ -47,13 +47,14 @@ class Route:
         return float(self.line.length)
 
     def locate(self, xs, ys) -> tuple[np.ndarray, np.ndarray]:
-        """(arc length of the nearest path point, distance from the path) of points, vectorised."""
-        pts = shapely.points(np.ravel(np.asarray(xs, float)), np.ravel(np.asarray(ys, float)))
-        line = self.line
-        s = shapely.line_locate_point(line, pts)
-        lat = shapely.distance(line, pts)
+        """(arc length of the nearest path point, distance from the path) of points, vectorised.
+
+        The same as shapely's ``line_locate_point`` and ``distance`` on the path (:func:`locate_on_polyline`),
+        but only the segments that can be nearest to some point are measured: a stage's states lie within a
+        few tens of metres, and a route may be kilometres long."""
         shape = np.shape(xs)
-        return np.asarray(s).reshape(shape), np.asarray(lat).reshape(shape)
+        s, lat = locate_on_polyline(self.path, np.ravel(np.asarray(xs, float)), np.ravel(np.asarray(ys, float)))
+        return s.reshape(shape), lat.reshape(shape)
 
     def advisory_speed(self, s, lateral: float = 4.0, decel: float = 3.0, window: float = 5.0) -> np.ndarray:
         """Speed (m/s) along the route at arc lengths ``s`` that keeps the lateral acceleration on the path's
@@ -68,6 +69,16 @@ class Route:
             cache[key] = _speed_profile(self.line, *key)
         grid, v = cache[key]
         return np.interp(np.asarray(s, float), grid, v)
+
+    def curvature(self, s, window: float = 2.0) -> np.ndarray:
+        """Signed curvature (1/m, left turns positive) of the path at arc lengths ``s``: the heading change of
+        the path resampled at 0.5 m over ``2 window`` m, divided by that length.  Guidance only."""
+        key = float(window)
+        cache = self.__dict__.setdefault("_curvatures", {})
+        if key not in cache:
+            cache[key] = _curvature_profile(self.line, key)
+        grid, kappa = cache[key]
+        return np.interp(np.asarray(s, float), grid, kappa)
 
     def min_time(self, s_from: float, s_to: float, v0: float, lateral: float, accel: float,
                  decel: float = 3.0) -> float:
@@ -102,6 +113,57 @@ class Route:
         return np.maximum(end - np.asarray(s, float), 0.0)
 
 
+def locate_on_polyline(path: np.ndarray, x: np.ndarray, y: np.ndarray, seed: float = 2.0,
+                       chunk: int = 4_000_000) -> tuple[np.ndarray, np.ndarray]:
+    """(arc length of the nearest point of the polyline ``path`` (M, 2), distance to it) of the points ``x, y``.
+
+    Exact: a segment whose bounding box is farther from the points' bounding box than the largest distance
+    found among the nearer segments cannot be nearest to any point, so at most two passes over the candidate
+    segments are made (first those within ``seed`` m of the points' box).  Ties go to the first segment, as in
+    shapely's ``line_locate_point``; the plain reference is shapely itself (see the tests)."""
+    path = np.asarray(path, float)
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    n = len(x)
+    if n == 0:
+        return np.zeros(0), np.zeros(0)
+    a, b = path[:-1], path[1:]
+    d = b - a
+    seg_len = np.hypot(d[:, 0], d[:, 1])
+    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+    lo_x, hi_x, lo_y, hi_y = x.min(), x.max(), y.min(), y.max()
+    gap_x = np.maximum(np.maximum(np.minimum(a[:, 0], b[:, 0]) - hi_x, lo_x - np.maximum(a[:, 0], b[:, 0])), 0.0)
+    gap_y = np.maximum(np.maximum(np.minimum(a[:, 1], b[:, 1]) - hi_y, lo_y - np.maximum(a[:, 1], b[:, 1])), 0.0)
+    bound = np.hypot(gap_x, gap_y)  # no point is nearer to the segment than this
+    len2 = np.maximum(seg_len * seg_len, 1e-300)
+
+    def nearest(cand: np.ndarray):
+        best_d2 = np.full(n, np.inf)
+        best_s = np.zeros(n)
+        per = max(1, chunk // max(n, 1))
+        for lo in range(0, len(cand), per):
+            j = cand[lo: lo + per]
+            px = x[:, None] - a[j, 0][None, :]
+            py = y[:, None] - a[j, 1][None, :]
+            t = np.clip((px * d[j, 0] + py * d[j, 1]) / len2[j], 0.0, 1.0)
+            ex = px - t * d[j, 0]
+            ey = py - t * d[j, 1]
+            d2 = ex * ex + ey * ey
+            k = np.argmin(d2, axis=1)
+            rows = np.arange(n)
+            got = d2[rows, k]
+            better = got < best_d2
+            best_d2[better] = got[better]
+            best_s[better] = cum[j[k[better]]] + t[rows, k][better] * seg_len[j[k[better]]]
+        return best_s, np.sqrt(best_d2)
+
+    cand = np.flatnonzero(bound <= seed)
+    s, lat = nearest(cand) if len(cand) else (np.zeros(n), np.full(n, np.inf))
+    reach = float(lat.max())
+    if not reach <= seed:
+        s, lat = nearest(np.flatnonzero(bound <= reach) if np.isfinite(reach) else np.arange(len(a)))
+    return s, lat
+
+
 def _speed_profile(line: shapely.LineString, lateral: float, decel: float, window: float):
     """(arc lengths, advisory speeds) at 1 m along ``line``: see :meth:`Route.advisory_speed`."""
     n = max(int(np.ceil(line.length)), 1)
@@ -120,6 +182,21 @@ def _speed_profile(line: shapely.LineString, lateral: float, decel: float, windo
     for i in range(len(v) - 2, -1, -1):  # reachable by braking at decel towards every later point
         v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * decel * (grid[i + 1] - grid[i])))
     return grid, v
+
+
+def _curvature_profile(line: shapely.LineString, window: float, step: float = 0.5):
+    """(arc lengths, signed curvatures) at ``step`` m along ``line``: see :meth:`Route.curvature`."""
+    n = max(int(np.ceil(line.length / step)), 1)
+    grid = np.linspace(0.0, line.length, n + 1)
+    pts = shapely.get_coordinates(shapely.line_interpolate_point(line, grid))
+    seg = np.diff(pts, axis=0)
+    heading = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
+    heading = np.append(heading, heading[-1])
+    w = max(int(round(window / max(grid[1] - grid[0], 1e-9))), 1)
+    idx = np.arange(len(grid))
+    lo, hi = np.clip(idx - w, 0, len(grid) - 1), np.clip(idx + w, 0, len(grid) - 1)
+    span = np.maximum(grid[hi] - grid[lo], 1e-9)
+    return grid, (heading[hi] - heading[lo]) / span
 
 
 def goal_interval(path: np.ndarray, area: Optional[shapely.Geometry], margin: float = 0.5) -> Optional[tuple[float, float]]:

@@ -106,7 +106,8 @@ def reactive(scenario, planning_problem, max_steps: int = 400, time_limit: float
     ref = ReferencePathPlanner(scenario.lanelet_network, pp, routes,
                                logging_level=logging.ERROR).plan_shortest_reference_path().reference_path
     planner = ReactivePlanner(config)
-    planner.set_reference_path(coordinate_system=create_coordinate_system(ref))
+    reach = config.planning.planning_horizon * max(pp.initial_state.velocity, 20.0) + 10.0
+    planner.set_reference_path(coordinate_system=create_coordinate_system(_extended(np.asarray(ref, float), reach)))
     goal_v = [s.velocity for s in pp.goal.state_list if s.has_value("velocity")]
     desired = (goal_v[0].start + goal_v[0].end) / 2 if goal_v else pp.initial_state.velocity
     freq = config.planning.replanning_frequency
@@ -143,6 +144,20 @@ def reactive(scenario, planning_problem, max_steps: int = 400, time_limit: float
         if hasattr(first, attr):
             setattr(first, attr, copy.deepcopy(getattr(init, attr)))
     return traj
+
+
+def _extended(path: np.ndarray, length: float) -> np.ndarray:
+    """``path`` continued straight by ``length`` m at both ends (points 1 m apart): the reactive planner's
+    samples over its planning horizon run past the reference path's end near the goal, and a coordinate outside
+    the curvilinear projection domain is an exception in its kinematic check."""
+    steps = np.arange(1.0, length + 1.0)[:, None]
+    head = path[0] - steps[::-1] * _unit(path[1] - path[0])
+    tail = path[-1] + steps * _unit(path[-1] - path[-2])
+    return np.vstack([head, path, tail])
+
+
+def _unit(d: np.ndarray) -> np.ndarray:
+    return d / max(float(np.hypot(*d)), 1e-9)
 
 
 def solution_of(scenario, planning_problem, trajectory):

@@ -436,17 +436,27 @@ def plan_receding(task: PlanningTask, options: Optional[GameOptions] = None, rou
                             (f"the goal's position area lies {off:.2f} m outside the drivable area (the union of "
                              "the lanelets): the ego's centre cannot get into it on the road, so no plan was "
                              "made",), time.perf_counter() - start, ropts, route)
-    first = _plan_once(task, options, route, ropts, start, budget)
+    retries = [dict(early_depth=d, arrive_fraction=f) for d, f in ropts.retry_schedules]
+    retries += [dict(horizon=ropts.horizon + e) for e in ropts.retry_horizons if e > 0]
+    overrides = [dict(o) for o in ropts.retry_overrides]
+    lead: Optional[dict] = None  # on a tight schedule the first plan already uses the first override
+    if overrides and ropts.failsafe and _tight_schedule(task, route, ropts, options):
+        lead = overrides.pop(0)
+        retries = overrides + [{}] + retries  # {}: the options as given, tried right after
+    else:
+        retries = retries + overrides
+    first_ropts = ropts if lead is None else dataclasses.replace(
+        ropts, **lead, retry_schedules=(), retry_horizons=(), retry_overrides=()).validate()
+    first = _plan_once(task, options, route, first_ropts, start, budget)
+    if lead is not None:
+        what = ", ".join(f"{k}={v}" for k, v in lead.items())
+        first = dataclasses.replace(first, notes=(f"the route at its advisory speed leaves little of the goal's "
+                                                  f"time window: the first plan uses {what}",) + first.notes)
     guided = any(s.kind in (PLANNED, GOAL) for s in first.stages)  # else the guidance changed nothing
     if first.verdict in (GOAL_REACHED, PLAN_INCONCLUSIVE) or not ropts.failsafe or not guided:
         return _under_rule(first, ropts)
     tried = 1
     limited_by = None  # a retry the clock cut short or stopped might have reached the goal
-    retries = [dict(early_depth=d, arrive_fraction=f) for d, f in ropts.retry_schedules]
-    retries += [dict(horizon=ropts.horizon + e) for e in ropts.retry_horizons if e > 0]
-    overrides = [dict(o) for o in ropts.retry_overrides]
-    tight = _tight_schedule(task, route, ropts, options)
-    retries = overrides + retries if tight else retries + overrides
     for change in retries:
         elapsed = time.perf_counter() - start
         if ropts.retry_time is not None and elapsed >= ropts.retry_time \
@@ -463,7 +473,7 @@ def plan_receding(task: PlanningTask, options: Optional[GameOptions] = None, rou
         plan = _plan_once(task, options, route, alt, start, budget)
         tried += 1
         if plan.verdict == GOAL_REACHED:
-            what = ", ".join(f"{k}={v}" for k, v in change.items())
+            what = ", ".join(f"{k}={v}" for k, v in change.items()) or "the options as given"
             note = f"retry {tried - 1} of {len(retries)} ({what}) reached the goal; the earlier plans did not"
             return _under_rule(dataclasses.replace(plan, notes=plan.notes + (note,), limited_by=limited_by,
                                                    seconds=time.perf_counter() - start), ropts)

@@ -7,6 +7,11 @@ state), judged against a PlanningProblemSet holding only that planning problem. 
 success, planning time (reading the file to the solution; validation not included), path length (m) and
 duration (s) of the trajectory, and the reason on failure.  The reactive planner needs the ``bench`` extra.
 
+Limits: ours plans with ``plan``'s default options and its 120 s wall-clock limit (``--time-limit``) times the
+1-minute load average per core at the file's start (at least 1), so that other processes on the machine do not
+decide the outcome; the peer gets ``--peer-time-limit`` CPU seconds of its own process per file
+(``--variant-peer-time-limit`` per variant).
+
 Variants (``--variants N``, default 100; 0: none): after the shared files, planning problems generated in code
 on the same maps (``benchmarks/variants.py``): *witness* variants start further along our valid trajectory of the
 base file with every obstacle driven 0.85-1.15 times as fast -- a valid solution is known to exist when the rest
@@ -119,20 +124,30 @@ def _refuted(scenario_path: Path, pid: int, solution, timeout: float) -> Optiona
     return ", ".join(bad) or None
 
 
+def load_scale() -> float:
+    """How many times slower a CPU-bound process runs now than on an idle machine: the 1-minute load average
+    per core, at least 1."""
+    return max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+
+
 def run_ours(path: Path, timeout: float, time_limit: float = 120.0) -> dict:
-    """Our receding planner through the planner interface, judged by the checker; ``trajectory`` is kept."""
+    """Our receding planner through the planner interface (default options), judged by the checker;
+    ``trajectory`` is kept.  Its wall-clock limit is ``time_limit`` s (the default of ``plan``) times
+    :func:`load_scale` at the start, so that the machine's load does not decide the outcome."""
     from commonupproad.commonroad.files import make_solution
     from commonupproad.engine.explore import Limits
     from commonupproad.engine.planner import RecedingPlanner
+    from commonupproad.engine.receding import RecedingOptions
     from commonupproad.engine.verdict import Verdict
     from commonupproad.scenario import load_task
 
+    limit = time_limit * load_scale()
     t = time.perf_counter()
     task = load_task(path)
-    result = RecedingPlanner(limits=Limits(time_limit=time_limit)).plan(task)
+    result = RecedingPlanner(limits=Limits(time_limit=limit), ropts=RecedingOptions(time_limit=limit)).plan(task)
     seconds = time.perf_counter() - t
     stages = result.record.get("stages", [])
-    out = {"seconds": seconds, "verdict": str(result.verdict), "stages": len(stages),
+    out = {"seconds": seconds, "limit": limit, "verdict": str(result.verdict), "stages": len(stages),
            "fallbacks": result.record.get("fallbacks", 0), "pid": task.ego.planning_problem_id,
            "how": "; ".join([n for n in result.notes if "reached the goal" in n or "manoeuvre" in n][:2]
                             + ([f"steering escalated in {k} stage(s)"] if (k := sum(
@@ -188,7 +203,8 @@ def run_peer(path: Path, timeout: float, max_steps: int = 400, time_limit: float
 
 
 def run_peer_isolated(path: Path, timeout: float, time_limit: float, grace: float = 30.0) -> dict:
-    """:func:`run_peer` in a forked child, killed after ``time_limit`` + ``timeout`` s (its plan() can stall)."""
+    """:func:`run_peer` in a forked child (``time_limit`` CPU seconds), killed when it has not answered after
+    ``time_limit`` times :func:`load_scale` (twice, at least) + ``timeout`` + ``grace`` s of wall time."""
     import multiprocessing as mp
 
     ctx = mp.get_context("fork")
@@ -206,7 +222,7 @@ def run_peer_isolated(path: Path, timeout: float, time_limit: float, grace: floa
     t = time.perf_counter()
     proc = ctx.Process(target=target, daemon=False)  # the child forks valid_solution's own child
     proc.start()
-    wall = time_limit + timeout + grace
+    wall = 2.0 * time_limit * load_scale() + timeout + grace
     got = parent.recv() if parent.poll(wall) else None
     proc.join(1.0)
     if proc.is_alive():
@@ -275,7 +291,7 @@ def main() -> None:
     ap.add_argument("--no-peer", action="store_true", help="skip commonroad-reactive-planner")
     ap.add_argument("--no-ours", action="store_true", help="skip the receding-horizon planner")
     ap.add_argument("--validate-timeout", type=float, default=120.0)
-    ap.add_argument("--peer-time-limit", type=float, default=20.0, help="wall time per scenario for the peer (s)")
+    ap.add_argument("--peer-time-limit", type=float, default=20.0, help="CPU seconds per scenario for the peer")
     ap.add_argument("--peer-validate-timeout", type=float, default=30.0,
                     help="valid_solution time limit for the peer's solutions (s); its run is killed after "
                          "peer-time-limit + this + 30 s")
@@ -284,7 +300,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=1, help="files planned at a time, each in its own process")
     ap.add_argument("--base-no-peer", action="store_true", help="skip the peer on the shared files (variants only)")
-    ap.add_argument("--variant-peer-time-limit", type=float, default=10.0)
+    ap.add_argument("--variant-peer-time-limit", type=float, default=10.0, help="CPU seconds per variant, peer")
+    ap.add_argument("--time-limit", type=float, default=120.0,
+                    help="our wall-clock limit per file (s; plan's default), times the load per core at its start")
     ap.add_argument("--variant-dir", default=None, help="where to write the variants (default: a temp dir)")
     args = ap.parse_args()
     files = sorted(Path(args.shared).glob("scenarios/*/*.xml"))
@@ -312,7 +330,7 @@ def main() -> None:
 
 
 def _one(f: Path, args, peer_limit: float, grace: float):
-    ours = {"skipped": "--no-ours"} if args.no_ours else run_ours(f, args.validate_timeout)
+    ours = {"skipped": "--no-ours"} if args.no_ours else run_ours(f, args.validate_timeout, args.time_limit)
     peer = {"skipped": "--no-peer"} if args.no_peer else run_peer_isolated(f, args.peer_validate_timeout,
                                                                             peer_limit, grace)
     return ours, peer

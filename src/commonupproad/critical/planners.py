@@ -79,7 +79,8 @@ def receding(scenario, planning_problem):
 
 
 def reactive(scenario, planning_problem, max_steps: int = 400, time_limit: float = 30.0):
-    """commonroad-reactive-planner's own replanning loop in its default configuration."""
+    """commonroad-reactive-planner's own replanning loop in its default configuration; ``time_limit`` counts the
+    CPU seconds of this process (it plans in one process), so a loaded machine gives it the same budget."""
     try:
         from .. import _clcs  # noqa: F401  (fork-safe commonroad-clcs, before the route planner loads it)
         from commonroad_route_planner.reference_path_planner import ReferencePathPlanner
@@ -92,7 +93,7 @@ def reactive(scenario, planning_problem, max_steps: int = 400, time_limit: float
         raise InputError(f"commonroad-reactive-planner is not installed ({exc.name}); pip install -e '.[bench]'") \
             from None
     logging.getLogger("RP_LOGGER").setLevel(logging.ERROR)
-    t = time.perf_counter()
+    t = time.process_time()
     config = ReactivePlannerConfiguration()
     pp = planning_problem
     config.update(scenario=scenario, planning_problem=pp)
@@ -116,8 +117,9 @@ def reactive(scenario, planning_problem, max_steps: int = 400, time_limit: float
     planner.record_state_and_input(planner.x_0)
     optimal, idx, steps = None, 0, 0
     while not planner.goal_reached() and steps < max_steps:
-        if time.perf_counter() - t > time_limit:
-            raise NoTrajectory(f"stopped by the time limit of {time_limit:g} s")
+        if time.process_time() - t > time_limit:
+            raise NoTrajectory(f"stopped by the time limit of {time_limit:g} CPU seconds at time step "
+                               f"{planner.x_0.time_step}")
         if steps % freq == 0:
             planner.set_desired_velocity(desired_velocity=desired, current_speed=planner.x_0.velocity)
             optimal = planner.plan()

@@ -167,8 +167,8 @@ def _json_safe(value):
 @click.option("--horizon", type=int, default=None, help="Number of periods to plan (the paper's MAXT).")
 @click.option("--period-steps", type=int, default=None, help="Scenario time steps per period.")
 @click.option("--margin", type=float, default=None, help="Safety margin around obstacles (m).")
-@click.option("--collision", type=click.Choice(["exact", "circles", "centre-distance", "paper"]), default=None,
-              help="Collision test: exact (separating axes), circles (circle cover), centre-distance (the paper's circle centres within a threshold; also spelt paper).")
+@click.option("--collision", type=click.Choice(["exact", "circles", "centre-distance"]), default=None,
+              help="Collision test: exact (separating axes), circles (circle cover), centre-distance (the circle centres of both vehicles within a threshold).")
 @click.option("--opponents", type=click.Choice(["replay", "nondeterministic"]), default=None,
               help="Other vehicles replay their predictions, or choose moves along their paths.")
 @click.option("--time", "time_mode", type=click.Choice(["continuous", "sampled"]), default=None,
@@ -289,8 +289,8 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
 @click.option("--period", "--period-steps", "period_steps", type=int, default=None,
               help="Period in scenario time steps.")
 @click.option("--opponents", type=click.Choice(["replay", "nondeterministic"]), default=None)
-@click.option("--collision", type=click.Choice(["exact", "circles", "centre-distance", "paper"]), default=None,
-              help="Collision test: exact (separating axes), circles (circle cover), centre-distance (the paper's circle centres within a threshold; also spelt paper); default: the preset's.")
+@click.option("--collision", type=click.Choice(["exact", "circles", "centre-distance"]), default=None,
+              help="Collision test: exact (separating axes), circles (circle cover), centre-distance (the circle centres of both vehicles within a threshold); default: the preset's.")
 @click.option("--time", "time_mode", type=click.Choice(["continuous", "sampled"]), default="sampled",
               show_default=True, help="continuous: collide()/offroad() also on the swept areas between time steps.")
 @click.option("--backend", type=click.Choice(["engine", "verifyta"]), default="engine", show_default=True,
@@ -374,8 +374,8 @@ def query(scenario: Optional[Path], query_text: Optional[str], demo_name: Option
 @click.option("--period", "--period-steps", "period_steps", type=int, default=None,
               help="Period in scenario time steps.")
 @click.option("--opponents", type=click.Choice(["replay", "nondeterministic"]), default=None)
-@click.option("--collision", type=click.Choice(["exact", "circles", "centre-distance", "paper"]), default=None,
-              help="Collision test: exact (separating axes), circles (circle cover), centre-distance (the paper's circle centres within a threshold; also spelt paper); default: the preset's.")
+@click.option("--collision", type=click.Choice(["exact", "circles", "centre-distance"]), default=None,
+              help="Collision test: exact (separating axes), circles (circle cover), centre-distance (the circle centres of both vehicles within a threshold); default: the preset's.")
 @click.option("--time", "time_mode", type=click.Choice(["continuous", "sampled"]), default="sampled",
               show_default=True, help="continuous: the model checks the swept areas between time steps too.")
 def convert(scenario: Optional[Path], demo_name: Optional[str], out: Path, planning_problem: Optional[int],

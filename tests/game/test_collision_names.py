@@ -1,15 +1,13 @@
-"""Collision tests are named by concept; the paper's name for its test is accepted too."""
+"""Collision tests are named by concept: the paper preset's test is the centre-distance test."""
 import pytest
 
 from commonupproad.errors import InputError
-from commonupproad.game.options import COLLISION, COLLISION_ALIASES, GameOptions, preset
+from commonupproad.game.options import COLLISION, preset
 
 
-def test_paper_is_the_centre_distance_test():
-    assert "centre-distance" in COLLISION and COLLISION_ALIASES["paper"] == "centre-distance"
+def test_the_paper_preset_uses_the_centre_distance_test():
+    assert COLLISION == ("exact", "circles", "centre-distance")
     assert preset("paper").collision == "centre-distance"
-    assert GameOptions(collision="paper").collision == "centre-distance"
-    assert preset("default").with_(collision="paper").collision == "centre-distance"
-    assert preset("default").with_(collision="paper") == preset("default").with_(collision="centre-distance")
-    with pytest.raises(InputError):
-        preset("default").with_(collision="banana").validate()
+    for name in ("paper", "banana"):  # only concepts name a collision test
+        with pytest.raises(InputError, match="unknown collision test"):
+            preset("default").with_(collision=name).validate()

@@ -204,8 +204,8 @@ def test_paper_dynamics_outside_the_preset(demo_dir, overrides):
     assert now[0] > 0 and now[1] > 0 and steps[0] > 0, (now, steps)
 
 
-def test_default_preset_paper_collision(demo_dir):
-    game = _demo_game(demo_dir, "overtake", collision="paper", opponents="nondeterministic", horizon=4)
+def test_default_preset_centre_distance_collision(demo_dir):
+    game = _demo_game(demo_dir, "overtake", collision="centre-distance", opponents="nondeterministic", horizon=4)
     now, steps = run_differential(game, n_spread=60, n_steps=3, seed=9)
     assert now[1] > 0 and steps[1] + steps[2] > 0 and steps[3] > 0, (now, steps)
 

@@ -28,7 +28,7 @@ CASES = {
     "tjunction-unicycle-nondeterministic": ("tjunction", "unicycle", {"opponents": "nondeterministic", "horizon": 3,
                                                               "max_opponents": 2}),
     "overtake-paper-k3-nondeterministic": ("overtake", "paper", {"period_steps": 3, "opponents": "nondeterministic"}),
-    "tjunction-default-paper-collision": ("tjunction", None, {"collision": "paper", "horizon": 4}),
+    "tjunction-default-centre-distance": ("tjunction", None, {"collision": "centre-distance", "horizon": 4}),
 }
 
 

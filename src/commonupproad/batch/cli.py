@@ -64,7 +64,7 @@ SWEEP = dict(multiple=True, metavar="V[,V...]")
 @click.option("--horizon", "horizons", help="Horizons (periods) to sweep; auto: the plan default.", **SWEEP)
 @click.option("--period-steps", "period_steps", help="Scenario time steps per period, to sweep.", **SWEEP)
 @click.option("--margin", "margins", help="Safety margins (m) to sweep.", **SWEEP)
-@click.option("--collision", "collisions", help="Collision tests to sweep: exact, circles, paper.", **SWEEP)
+@click.option("--collision", "collisions", help="Collision tests to sweep: exact, circles, centre-distance.", **SWEEP)
 @click.option("--opponents", "opponents", help="Opponents to sweep: replay, nondeterministic.", **SWEEP)
 @click.option("--time", "times", help="Time semantics to sweep: continuous, sampled (default: continuous where "
               "the model supports it, as plan).", **SWEEP)

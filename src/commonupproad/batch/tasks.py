@@ -20,7 +20,7 @@ from ..errors import InputError
 
 ENGINES = ("synthesis",)  # the game engine of both planners (the depth-first engine is gone)
 PLANNERS = ("auto", "single", "receding")
-COLLISIONS = ("exact", "circles", "centre-distance", "paper")
+COLLISIONS = ("exact", "circles", "centre-distance")
 OPPONENTS = ("replay", "nondeterministic")
 TIMES = ("continuous", "sampled")
 REAR_END = ("strict", "follower")

@@ -10,8 +10,6 @@ from ..resources import MAX_TIME_STEPS
 
 DYNAMICS = ("paper", "unicycle", "ks", "pm")
 COLLISION = ("exact", "circles", "centre-distance")
-#: other accepted spellings of a collision test: ``paper`` is the paper's name for ``centre-distance``
-COLLISION_ALIASES = {"paper": "centre-distance"}
 OPPONENTS = ("replay", "nondeterministic")
 #: ``sampled``: predicates at the scenario time steps only; ``continuous``: also between them (swept areas)
 TIME = ("sampled", "continuous")
@@ -52,10 +50,6 @@ class GameOptions:
     #: the paper's orientation rule: the heading stays within +-window (rad) of the initial heading
     heading_window: Optional[float] = None
     name: str = "custom"
-
-    def __post_init__(self) -> None:
-        if self.collision in COLLISION_ALIASES:
-            object.__setattr__(self, "collision", COLLISION_ALIASES[self.collision])
 
     def validate(self) -> "GameOptions":
         if self.dynamics not in DYNAMICS:

@@ -98,7 +98,7 @@ def test_export_paper(path, tmp_path):
 
 
 def test_other_presets_export_the_general_model(demo_dir):
-    """Non-paper presets go through export_game (tests/uppaal/test_export_general.py); PM raises."""
+    """Non-paper presets go through the general export (tests/uppaal/test_export_general.py); PM raises."""
     task = load_task(demo_dir["overtake"])
     xml_text, _ = export_uppaal(GameModel.from_task(task, "unicycle", horizon=3), None)
     assert "int32_t q[NQ]" in xml_text and "OBS[NT][MAXO][5]" not in xml_text

@@ -1,6 +1,6 @@
 """UPPAAL 5 export of the engine's general games: KS, unicycle or the paper's integer dynamics, periods of
 ``K`` time steps, ``exact``, ``circles`` or ``paper`` collision, replayed or nondeterministic opponents
-(the paper preset itself keeps the paper's own model, ``export.model_xml``).
+(the paper preset itself keeps the paper's own model, ``paper.model_xml``).
 
 The model holds the engine's state vector as it is stored, ``int32_t q[NQ]`` (the ego's fixed-point
 state, then ``[s cm, v cm/s]`` per nondeterministic opponent), and the game time ``t`` (periods; time
@@ -58,11 +58,12 @@ its samples):
 from __future__ import annotations
 
 
-from ..errors import InputError
-from ..geometry.sat import SAT_TOL
-from .export_data import Decl, arr, dbl as _dbl, goal_decl, obstacle_decl, opponent_decl, road_decl
-from .export_dynamics import dynamics_decl
-from .export_geometry import GEOMETRY, GOAL, OPPONENTS
+from ...errors import InputError
+from ...geometry.sat import SAT_TOL
+from .data import Decl, arr, dbl as _dbl, goal_decl, obstacle_decl, opponent_decl, road_decl
+from .dynamics import dynamics_decl
+from .geometry import GEOMETRY, GOAL, OPPONENTS
+from .skeleton import controller_template, declaration, nta
 
 SUPPORTED_DYNAMICS = ("ks", "unicycle", "paper")
 
@@ -74,141 +75,9 @@ def check_exportable(game) -> None:
         raise InputError(f"UPPAAL export supports the dynamics {', '.join(SUPPORTED_DYNAMICS)}, not {o.dynamics!r}")
 
 
-_STATE = r"""
-// ---------------------------------------------------------------- state (the engine's integers)
-int32_t q[NQ] = Q0;      // the engine's state vector: ego fixed point, then (s cm, v cm/s) per opponent
-int t = 0;               // game time (periods); scenario time step T0 + t * K
-int act = 0;             // the controller's last action
-int omove[NOPPX];        // the opponents' last choices (index into OPP_ACC)
-bool collided = false;   // collide held at some time step of the last period
-bool off = false;        // offroad held at some time step of the last period
-bool reached = false;    // the goal held at some time step of the last period
-bool reached_safe = false;  // ... at a time step with nothing unsafe before it in the period
-bool blocked = false;    // no action was allowed
+_STATE = declaration("state.c")
 
-broadcast chan begin, chooseEgo, chooseOpp, update;
-hybrid clock D;          // accumulated distance to the goal (the paper's cost)
-hybrid clock reward;     // -D: maximised by the reach strategies
-clock time;              // global time (one time unit = one period)
-"""
-
-_GLUE = r"""
-// ---------------------------------------------------------------- predicates of one pose
-// TimedGame / Predicates.unsafe: offroad and collide of the ego at (x, y, th) at time step T0 + i, the
-// opponents at arc lengths os (m)
-void check_pose(const int i, const double x, const double y, const double th, double &os[NOPPX],
-                bool &fo, bool &fc) {
-    double cx[MAXV], cy[MAXV], ox[MAXV], oy[MAXV];
-    int o;
-    rect_corners(x, y, th, EGO_LEN, EGO_WID, cx, cy);
-    fo = !on_road(cx, cy);
-    fc = COLLIDE_TABLE;
-    for (o = 0; o < NOPP; o++) {
-        if (!fc) {
-            opp_corners(o, os[o], ox, oy);
-            if (PAIRWISE) fc = true;
-        }
-    }
-}
-
-// the current state (time step T0 + t * K)
-void now_opponents(double &os[NOPPX]) {
-    int o;
-    for (o = 0; o < NOPPX; o++) os[o] = 0.0;
-    for (o = 0; o < NOPP; o++) os[o] = q[NE + 2 * o] / 100.0;
-}
-
-bool offroad_now() {
-    double os[NOPPX];
-    bool fo = false, fc = false;
-    now_opponents(os);
-    check_pose(t * K, q[0] * RES[0], q[1] * RES[1], q[POSE_TH] * RES[POSE_TH], os, fo, fc);
-    return fo;
-}
-
-bool collide_now() {
-    double os[NOPPX];
-    bool fo = false, fc = false;
-    now_opponents(os);
-    check_pose(t * K, q[0] * RES[0], q[1] * RES[1], q[POSE_TH] * RES[POSE_TH], os, fo, fc);
-    return fc;
-}
-
-bool goal_now() {
-    return goal_at(T0 + t * K, q[0] * RES[0], q[1] * RES[1], q[POSE_TH] * RES[POSE_TH],
-                   pose_speed(q[POSE_V] * RES[POSE_V]));
-}
-
-// ---------------------------------------------------------------- the queries' predicates
-bool collide() {
-    if (t == 0) return collide_now();
-    return collided;
-}
-
-bool offroad() {
-    if (blocked) return true;
-    if (t == 0) return offroad_now();
-    return off;
-}
-
-bool goal() {
-    if (t == 0) return goal_now();
-    return reached;
-}
-
-bool goal_safe() {
-    if (t == 0) return goal_now() && !collide_now() && !offroad_now();
-    return reached_safe;
-}
-
-double dist_goal() {
-    return goal_distance(q[0] * RES[0], q[1] * RES[1]);
-}
-
-// ---------------------------------------------------------------- guards and the period update
-bool can_act(const int a) {
-    double sub[K][NE];
-    int32_t nq[NQ];
-    return ego_period(a, sub, nq);
-}
-
-bool any_act() {
-    int a;
-    for (a = 0; a < NACT; a++) {
-        if (can_act(a)) return true;
-    }
-    return false;
-}
-
-// TimedGame.successors for action a and the opponents' choices omove: the period's flags, the successor
-void step(const int a) {
-    double sub[K][NE], os[K][NOPPX], osj[NOPPX];
-    int32_t nq[NQ];
-    bool fo, fc, unsafe = false;
-    int j, o, i, ts;
-    for (j = 0; j < K; j++) {
-        for (o = 0; o < NOPPX; o++) os[j][o] = 0.0;
-    }
-    ego_period(a, sub, nq);
-    opp_period(os, nq);
-    collided = false; off = false; reached = false; reached_safe = false;
-    for (j = 0; j < K; j++) {
-        ts = T0 + t * K + j + 1;
-        for (o = 0; o < NOPPX; o++) osj[o] = os[j][o];
-        fo = false; fc = false;
-        check_pose(t * K + j + 1, sub[j][0], sub[j][1], sub[j][POSE_TH], osj, fo, fc);
-        if (fo) off = true;
-        if (fc) collided = true;
-        if (fo || fc) unsafe = true;
-        if (goal_at(ts, sub[j][0], sub[j][1], sub[j][POSE_TH], pose_speed(sub[j][POSE_V]))) {
-            reached = true;
-            if (!unsafe) reached_safe = true;
-        }
-    }
-    for (i = 0; i < NQ; i++) q[i] = nq[i];
-    t = t + 1;
-}
-"""
+_GLUE = declaration("step.c")
 
 
 def model_declaration(game) -> str:
@@ -245,7 +114,7 @@ def model_declaration(game) -> str:
     d.blank()
     continuous = getattr(o, "time", "sampled") == "continuous"
     if continuous:
-        from .export_swept import swept_decl, swept_max_vertices
+        from .swept import swept_decl, swept_max_vertices
 
         maxv = obstacle_decl(d, game, swept_max_vertices(game))
         d.blank()
@@ -258,7 +127,7 @@ def model_declaration(game) -> str:
     opponent_decl(d, game)
     paper = ""
     if o.collision == "centre-distance":
-        from .export_paper_model import paper_collision_decl
+        from .circles import paper_collision_decl
 
         d.blank()
         paper = paper_collision_decl(d, game)
@@ -270,7 +139,7 @@ def model_declaration(game) -> str:
     glue = _GLUE.replace("COLLIDE_TABLE", collide).replace("PAIRWISE", pairwise)
     swept = ""
     if continuous:
-        from .export_swept import STEP_CONTINUOUS, swept_functions
+        from .swept import STEP_CONTINUOUS, swept_functions
 
         swept = swept_functions(game)
         assert _SAMPLED_LOOP in glue
@@ -281,7 +150,7 @@ def model_declaration(game) -> str:
     return (d.text() + state + GEOMETRY + paper + OPPONENTS + GOAL + functions + swept + glue)
 
 
-#: the per-sample check of ``step`` in sampled time (continuous time replaces it: export_swept)
+#: the per-sample check of ``step`` in sampled time (continuous time replaces it: swept)
 _SAMPLED_LOOP = """    for (j = 0; j < K; j++) {
         ts = T0 + t * K + j + 1;
         for (o = 0; o < NOPPX; o++) osj[o] = os[j][o];
@@ -341,14 +210,6 @@ def _decisions(with_opponents: bool) -> str:
 """
 
 
-def _controller(names) -> str:
-    from .export import _controller_edges  # the same controllable edges as the paper export
-
-    return ("\t<template>\n\t\t<name>Controller</name>\n"
-            "\t\t<location id=\"c0\" x=\"0\" y=\"0\"><name x=\"-10\" y=\"-34\">Choose</name></location>\n"
-            "\t\t<init ref=\"c0\"/>\n" + _controller_edges(names) + "\t</template>\n")
-
-
 _DYNAMICS = """\t<template>
 \t\t<name>Dynamics</name>
 \t\t<location id="m0" x="0" y="0"><name x="-59" y="-8">Move</name>
@@ -377,7 +238,7 @@ _OPPONENT = """\t<template>
 
 def templates_and_system(game) -> tuple[str, str]:
     n = game.opponents.count
-    text = _decisions(n > 0) + _controller(game.action_names) + _DYNAMICS
+    text = _decisions(n > 0) + controller_template(game.action_names) + _DYNAMICS
     names = ["Decisions", "Controller", "Dynamics"]
     inst = ""
     if n:
@@ -385,3 +246,10 @@ def templates_and_system(game) -> tuple[str, str]:
         inst = "".join(f"Opp{i} = Opponent({i});\n" for i in range(n))
         names += [f"Opp{i}" for i in range(n)]
     return text, inst + "system " + ", ".join(names) + ";"
+
+
+def model_xml(game) -> str:
+    """The UPPAAL model of a general game; InputError if it is not exportable."""
+    decl = model_declaration(game)
+    templates, system = templates_and_system(game)
+    return nta(decl, templates, system)

@@ -11,9 +11,9 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from ..errors import ArgumentError
-from ..geometry.road_index import boundary_segments
-from ..geometry.sat import SAT_TOL
+from ...errors import ArgumentError
+from ...geometry.road_index import boundary_segments
+from ...geometry.sat import SAT_TOL
 
 
 def dbl(v: float) -> str:
@@ -121,7 +121,7 @@ def obstacle_decl(d: Decl, game, min_vertices: int = 4) -> int:
 
 # ------------------------------------------------------------------------------------------ goal
 def _flat_parts(shape) -> list:
-    from ..scenario.shapes import ShapeGroup
+    from ...scenario.shapes import ShapeGroup
 
     if isinstance(shape, ShapeGroup):
         out: list = []
@@ -134,8 +134,8 @@ def _flat_parts(shape) -> list:
 def goal_decl(d: Decl, game) -> None:
     """Goal states (time interval, velocity, orientation start/width, position parts), and the goal
     area's boundary (the union of all positions, as shapely's distance uses it) for ``dist_goal``."""
-    from ..scenario.shapes import Circle
-    from ..scenario.task import _angle_difference
+    from ...scenario.shapes import Circle
+    from ...scenario.task import _angle_difference
 
     rows, parts, edges = [], [], []
     for g in game.task.goal.states:

@@ -174,6 +174,7 @@ OPTION_CASES = [
     ("time_limit_zero", ["plan", "--demo", "--time-limit", "0", *PLAN_FLAGS], ["time-limit"]),
     ("unknown_demo", ["plan", "--demo-name", "nowhere", *PLAN_FLAGS], ["unknown demo"]),
     ("mp4_without_gif", ["plan", "--demo", "--mp4", "--no-gif", *PLAN_FLAGS], ["--mp4", "--no-gif"]),
+    ("fan_without_plots", ["plan", "--demo", "--fan", "--no-plots", *PLAN_FLAGS], ["--fan", "--no-plots"]),
     ("horizon_not_int", ["plan", "--demo", "--horizon", "ten", *PLAN_FLAGS], ["not a valid integer"]),
     ("unknown_plan_option", ["plan", "--demo", "--bogus", *PLAN_FLAGS], ["no such option"]),
     ("unknown_group_option", ["--bogus", "info", "x.xml"], ["no such option"]),

@@ -186,7 +186,9 @@ def _json_safe(value):
 @click.option("--no-gif", is_flag=True, help="Do not render plan.gif.")
 @click.option("--mp4", is_flag=True, help="Also write plan.mp4 (the animation as H.264; needs imageio-ffmpeg or ffmpeg).")
 @click.option("--no-validate", is_flag=True, help="Skip the drivability checker's validation of the solution.")
-@click.option("--no-plots", is_flag=True, help="Skip overview.png, profile.png, heatmap.png and fan.gif.")
+@click.option("--no-plots", is_flag=True, help="Skip overview.png, profile.png and heatmap.png.")
+@click.option("--fan", is_flag=True, help="Also write fan.gif: sampled safe runs of the strategy moving as ghosts "
+                                         "(opt-in: about as costly as plan.gif; the overview shows the runs).")
 @click.option("--json", "as_json", is_flag=True, help="Print the JSON report to stdout.")
 @click.option("--quiet", is_flag=True, help="No progress: no bars on a terminal, no per-phase lines on stderr.")
 @click.option("--planner", type=click.Choice(["auto", "single", "receding"]), default="auto", show_default=True,
@@ -208,7 +210,7 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
          time_limit: float, no_gif: bool, no_validate: bool, no_plots: bool, as_json: bool, quiet: bool,
          planner: str = "auto", commit_steps: Optional[int] = None, stage_horizon: Optional[int] = None,
          brake: Optional[float] = None, rear_end: str = "strict", time_mode: Optional[str] = None,
-         overwrite: bool = False, mp4: bool = False) -> int:
+         overwrite: bool = False, mp4: bool = False, fan: bool = False) -> int:
     """Find a safe plan on SCENARIO (or --demo) and write it back as CommonRoad files and a GIF."""
     started = _command_started()  # the time limit counts from here: loading and route planning included
     from .engine.explore import Limits
@@ -229,6 +231,8 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
         _fail(f"--brake must be a positive deceleration of at most {MAX_INPUT:g} m/s^2 (got {brake})")
     if mp4 and no_gif:
         _fail("--mp4 writes the animation as video: not with --no-gif")
+    if fan and no_plots:
+        _fail("--fan is one of the pictures: not with --no-plots")
     acc = _floats("--accelerations", accelerations)
     yaw = _floats("--yaw-rates", yaw_rates)
     steer = _floats("--steering-rates", steering_rates)
@@ -270,7 +274,7 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
     with Progress.for_cli(quiet, total=4 + (not no_validate) + (not no_gif) + (not no_plots)) as phases:
         report = run_plan(scenario, out, planning_problem, options, limits, gif=not no_gif,
                           validate=not no_validate, plots=not no_plots, planner=planner, receding=receding,
-                          progress=phases, overwrite=overwrite, mp4=mp4)
+                          progress=phases, overwrite=overwrite, mp4=mp4, fan=fan)
         phases.finish(report.seconds.get("total"))
     click.echo(report.to_json() if as_json else report.to_text())
     return report.exit_code

@@ -204,6 +204,7 @@ def run_plan(
     progress: Optional[Progress] = None,
     overwrite: bool = False,
     mp4: bool = False,
+    fan: bool = False,
 ) -> PlanReport:
     """Plan on one CommonRoad scenario and write the results into ``out``.
 
@@ -213,6 +214,7 @@ def run_plan(
     ``progress`` (:class:`commonupproad.progress.Progress`) times the phases and shows them; its
     ``seconds`` become the report's ``seconds``.
     ``mp4``: also plan.mp4 (the GIF's frames as H.264, where an encoder exists; with ``gif`` only).
+    ``fan``: also fan.gif (sampled safe runs of the strategy as moving ghosts; with ``plots`` only).
     Every file is staged inside ``out`` and moved into place when the run ends
     (:class:`commonupproad.outputs.OutputTransaction`); a folder holding another run's files is refused
     unless ``overwrite``.
@@ -231,7 +233,7 @@ def run_plan(
         for phase, secs in result.seconds.items():
             progress.add(phase, secs)
         outputs, validation, notes = write_outputs(inputs, result, out, gif=gif, validate=validate, plots=plots,
-                                                   progress=progress, prepared=prepared, mp4=mp4)
+                                                   progress=progress, prepared=prepared, mp4=mp4, fan=fan)
     finally:
         if prepared is not None:
             prepared.close()
@@ -245,11 +247,11 @@ def run_plan(
 
 def write_outputs(inputs: PlanInputs, result: PlanResult, out: Path, gif: bool = True, validate: bool = True,
                   plots: bool = True, progress: Optional[Progress] = None,
-                  prepared=None, mp4: bool = False) -> tuple[dict[str, str], dict, list[str]]:
+                  prepared=None, mp4: bool = False, fan: bool = False) -> tuple[dict[str, str], dict, list[str]]:
     """Phase 4: the plan's files in ``out`` -- scenario with the ego, solution, the checker's validation, GIF,
-    pictures, the game model and strategy -- each phase timed by ``progress``.  Returns (outputs, validation,
-    notes).  ``prepared``: a :func:`prepare_validation` of ``inputs`` made before planning (else the checker
-    is loaded here)."""
+    pictures (fan.gif only with ``fan``), the game model and strategy -- each phase timed by ``progress``.
+    Returns (outputs, validation, notes).  ``prepared``: a :func:`prepare_validation` of ``inputs`` made
+    before planning (else the checker is loaded here)."""
     progress = progress if progress is not None else Progress("off")
     outputs: dict[str, str] = {}
     validation: dict = {}
@@ -269,7 +271,7 @@ def write_outputs(inputs: PlanInputs, result: PlanResult, out: Path, gif: bool =
         if plots:
             t = time.perf_counter()
             outputs.update(_pictures(inputs.scenario, inputs.problems, ego_id, inputs.task, traj, out,
-                                     result.synthesis, gif))
+                                     result.synthesis, fan))
             progress.add("plots", time.perf_counter() - t)
         if pending is not None:
             validation = pending.result().to_dict()
@@ -408,9 +410,10 @@ def _route(scenario, problems, task):
                       "the planner uses the Euclidean distance to the goal"]
 
 
-def _pictures(scenario, problems, ego_id, task, traj, out: Path, syn, gif: bool) -> dict[str, str]:
-    """overview.png, profile.png and, for synthesis, the safe strategy's heatmap and a fan of its runs
-    (``scenario`` holds the planned ego as obstacle ``ego_id``; the pictures draw it from ``traj``)."""
+def _pictures(scenario, problems, ego_id, task, traj, out: Path, syn, fan_gif_too: bool) -> dict[str, str]:
+    """overview.png, profile.png and, for synthesis, the safe strategy's heatmap, a fan of its runs in the
+    overview and, with ``fan_gif_too``, fan.gif (``scenario`` holds the planned ego as obstacle ``ego_id``; the
+    pictures draw it from ``traj``)."""
     from .commonroad.plots import heatmap_png, overview_png, profile_png
 
     exclude = frozenset({ego_id})
@@ -424,7 +427,7 @@ def _pictures(scenario, problems, ego_id, task, traj, out: Path, syn, gif: bool)
         t_mid = max(1, len(syn.graph.succ) // 2)
         outputs["heatmap"] = str(heatmap_png(syn.graph.game, syn.graph, syn.strategy, t_mid, out / HEATMAP_FILE,
                                              scenario=scenario, problems=problems, exclude_ids=exclude))
-        if gif:
+        if fan_gif_too:
             outputs["fan"] = str(fan_gif(scenario, problems, fan, out / FAN_FILE, every=2, vehicle_size=size,
                                          exclude_ids=exclude))
     outputs["overview"] = str(overview_png(scenario, problems, traj, out / OVERVIEW_FILE, fan=fan,

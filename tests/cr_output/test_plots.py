@@ -161,3 +161,17 @@ def test_report_md(demo_dir, tmp_path):
         report.to_dict(), tmp_path / "r3.md").read_text()
     bare = dict(report.to_dict(), safe=False, actions=(), validation={}, verdict="no_safe_plan")
     assert "(no plan)" in write_report_md(bare, tmp_path / "r4.md").read_text()
+
+
+def test_fan_gif_is_written_only_when_asked_for(demo_dir, tmp_path):
+    from commonupproad.planning import run_plan
+
+    options = DEMOS["overtake"].options().with_(horizon=5)
+    plain = run_plan(demo_dir["overtake"], tmp_path / "plain", options=options, gif=False, validate=False,
+                     planner="single")
+    assert "heatmap" in plain.outputs and "fan" not in plain.outputs
+    assert not (tmp_path / "plain" / "fan.gif").exists()
+    asked = run_plan(demo_dir["overtake"], tmp_path / "asked", options=options, gif=False, validate=False,
+                     planner="single", fan=True)
+    with Image.open(asked.outputs["fan"]) as im:
+        assert im.n_frames > 1

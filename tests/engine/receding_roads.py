@@ -162,3 +162,35 @@ def _write_lane_problem(sc, path: Path, ego_x: float, v0: float, goal_x, goal_st
     CommonRoadFileWriter(sc, pps, author="t", affiliation="t", source="t", tags=set()).write_to_file(
         str(path), OverwriteExistingFile.ALWAYS)
     return path
+
+
+def side_lanelet_road(path: Path, linked: bool = True, side_type: LaneletType = LaneletType.PARKING,
+                      v0: float = 8.0, name: str = "ZAM_Side-1_1_T-1") -> Path:
+    """A lane along x (lanelet 100 over x in [0, 80], its successor 102 over [80, 160], y in [-WIDTH, 0]) and a
+    side lanelet 200 (type ``side_type``, 2.5 m wide) along the right of 102 over x in [80, 130]; with
+    ``linked`` it is 102's right neighbour (same direction), else it only touches 102.  The ego starts at x=5
+    in the lane at ``v0``; the goal is in the side lanelet (x in [107.5, 122.5]) at 0-2 m/s by time step 200:
+    reachable from the lane by a lane change only, never by successors."""
+    sc = Scenario(0.1, ScenarioID.from_benchmark_id(name, "2020a"))
+
+    def lane(lid, x0, x1, y0, y1, **kw):
+        left, right = np.array([[x0, y1], [x1, y1]]), np.array([[x0, y0], [x1, y0]])
+        return Lanelet(left, 0.5 * (left + right), right, lid, **kw)
+
+    side_y = (-WIDTH - 2.5, -WIDTH)
+    sc.lanelet_network.add_lanelet(lane(100, 0.0, 80.0, -WIDTH, 0.0, successor=[102],
+                                        lanelet_type={LaneletType.URBAN}))
+    link = dict(adjacent_right=200, adjacent_right_same_direction=True) if linked else {}
+    sc.lanelet_network.add_lanelet(lane(102, 80.0, 160.0, -WIDTH, 0.0, predecessor=[100],
+                                        lanelet_type={LaneletType.URBAN}, **link))
+    link = dict(adjacent_left=102, adjacent_left_same_direction=True) if linked else {}
+    sc.lanelet_network.add_lanelet(lane(200, 80.0, 130.0, *side_y, lanelet_type={side_type}, **link))
+    init = InitialState(time_step=0, position=np.array([5.0, -WIDTH / 2]), orientation=0.0, velocity=v0,
+                        yaw_rate=0.0, slip_angle=0.0, acceleration=0.0)
+    goal = GoalRegion([CustomState(time_step=Interval(0, 200), velocity=Interval(0.0, 2.0),
+                                   position=Rectangle(15.0, 2.5, np.array([115.0, sum(side_y) / 2])),
+                                   orientation=AngleInterval(-0.5, 0.5))])
+    pps = PlanningProblemSet([PlanningProblem(1000, init, goal)])
+    CommonRoadFileWriter(sc, pps, author="t", affiliation="t", source="t", tags=set()).write_to_file(
+        str(path), OverwriteExistingFile.ALWAYS)
+    return path

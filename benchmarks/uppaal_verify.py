@@ -1,12 +1,17 @@
 """The UPPAAL network verifier on the paper's generated models, next to UPPAAL's own log.
 
-    python benchmarks/uppaal_verify.py [--models DIR] [--only NAME,...] [--no-minE] [--json OUT]
+    python benchmarks/uppaal_verify.py [--models DIR] [--only NAME,...] [--no-minE] [--no-native] [--json OUT]
 
 For each model: build time, the three queries of query_exp1.q (E[], control: A[], minE under safe) with
 verdict, states and CPU time, explored states per second, and UPPAAL's verdict, stored states and CPU
 time from result_exp1.log.  UPPAAL's times were measured by the paper's authors on an M2 MacBook Pro
 (UPPAAL 5.1): a different machine, so only the ratio's order of magnitude means something.  Report
 the load of this machine with the figures (`uptime`).
+
+The model's stateless functions run as numba kernels once their generated Python has cost a CPU
+budget (``commonupproad.uppaal.evaluate.native``); the kernels' machine code is cached on disk, so a
+model's first run on a machine ("cold") pays numba's compilation and later runs ("warm") only load it.
+The build line says which it was; ``--no-native`` runs the generated Python only.
 """
 from __future__ import annotations
 
@@ -16,7 +21,7 @@ import os
 import time
 from pathlib import Path
 
-from commonupproad.uppaal.verify import Verifier, read_queries
+from commonupproad.uppaal.verify import Verifier, build_network, read_queries
 from commonupproad.uppaal.verifyta import parse_output
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "uppaal" / "paper-exp1"
@@ -27,14 +32,15 @@ def main() -> None:
     ap.add_argument("--models", type=Path, default=SHARED)
     ap.add_argument("--only", default="")
     ap.add_argument("--no-minE", action="store_true", help="skip the third query (minE)")
+    ap.add_argument("--no-native", action="store_true", help="no numba kernels: generated Python only")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
     log = {r.scenario: r for r in parse_output((a.models / "result_exp1.log").read_text())}
     only = {s for s in a.only.split(",") if s}
     rows = []
     print(f"load: {os.getloadavg()[0]:.1f} (1-min average) on {os.cpu_count()} cores")
-    print("| model | query | ours | states | CPU ms | states/s | UPPAAL | UPPAAL states | UPPAAL CPU ms |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| model | query | ours | states | CPU ms | states/s | UPPAAL | UPPAAL states | UPPAAL CPU ms | load |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, run in log.items():
         path = next(iter(a.models.glob(f"{name}*_generated_lanelet.xml")), None)
         if path is None or (only and name not in only):
@@ -43,8 +49,12 @@ def main() -> None:
         if a.no_minE:
             qs = qs[:2]
         c0 = time.process_time()
-        v = Verifier(path)
+        v = Verifier(path, network=build_network(path, native=not a.no_native))
         build = time.process_time() - c0
+        k = v.net.kernels
+        kernels = "no kernels" if k is None or not k.wrappers else (
+            f"kernels {','.join(sorted(k.wrappers))}: " + ("machine code cached (warm)" if k.cached else
+                                                           "compiled on demand (cold)"))
         results = v.run(qs)
         for r, vq, uf in zip(results, qs, run.formulas):
             cpu = v.cpu.get(vq.index, r.time_s)
@@ -52,11 +62,14 @@ def main() -> None:
             row = {"model": name, "query": vq.index, "verdict": r.verdict, "states": r.states,
                    "cpu_ms": round(cpu * 1000), "states_per_s": round(rate), "build_ms": round(build * 1000),
                    "uppaal_verdict": uf.verdict, "uppaal_states": uf.states_stored, "uppaal_cpu_ms": uf.cpu_ms,
-                   "value": r.value, "notes": list(r.notes)}
+                   "value": r.value, "notes": list(r.notes), "kernels": kernels,
+                   "load": round(os.getloadavg()[0], 1)}
             rows.append(row)
             print(f"| {name} | {vq.index} | {r.verdict} | {r.states} | {row['cpu_ms']} | {row['states_per_s']} | "
-                  f"{uf.verdict} | {uf.states_stored or '-'} | {uf.cpu_ms} |", flush=True)
-        print(f"|   (build {build * 1000:.0f} ms) | | | | | | | | |", flush=True)
+                  f"{uf.verdict} | {uf.states_stored or '-'} | {uf.cpu_ms} | {row['load']} |", flush=True)
+        used = [py for py, w in (k.wrappers.items() if k is not None else ()) if w.mode[0] == 1]
+        print(f"|   (build {build * 1000:.0f} ms; {kernels}; used: {','.join(used) or 'none'}) "
+              f"| | | | | | | | | |", flush=True)
     if a.json:
         a.json.write_text(json.dumps(rows, indent=1))
 

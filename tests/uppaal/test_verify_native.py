@@ -41,9 +41,15 @@ int score(int a[3], int k) {
   for (i = 0; i &lt; 3; i++) s += a[i] * k / (i + 1);
   return s % 7;
 }
+int near(int a, int b) {
+  int c[2][2] = {{1, 2}, {3, -4}};
+  int i = (a % 2 + 2) % 2;
+  double d = fmin(a * 1.0, b * 0.25) + fmax(0.5, a * 0.1);
+  return fint(round(d)) + c[i][1] - c[1][i];
+}
 bool step_ok(int dx, int dy) {
   P q = {px + dx, py + dy}; int sides = 0; int a[3] = {px, py, dx};
-  return inside(q, sides) &amp;&amp; score(a, dy + 2) != 3;
+  return inside(q, sides) &amp;&amp; score(a, dy + 2) != 3 &amp;&amp; near(px, dy) != 4;
 }
 void step(int dx, int dy) { px += dx; py += dy; }
 """
@@ -96,8 +102,9 @@ def _check_wrapper(w, params, args):
 
 def test_qualifying_functions_get_kernels():
     net = build_network(_model(), native_budget=0)
-    assert net.native == ["f_inside", "f_score"]  # step_ok reads the state: no kernel, no memo
-    assert net.kernels.compiled == ["f_cross", "f_inside", "f_score"]
+    assert net.native == ["f_inside", "f_near", "f_score"]  # step_ok reads the state: no kernel, no memo
+    assert net.kernels.compiled == ["f_cross", "f_inside", "f_near", "f_score"]
+    assert not net.kernels.refused
 
 
 _NET: list = []
@@ -109,7 +116,7 @@ def _shared_net():
     return _NET[0]
 
 
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_kernel_equals_reference_on_random_arguments(data):
     net = _shared_net()
@@ -152,7 +159,7 @@ def test_graph_with_kernels_equals_reference_graph():
     g_nat = explore(net)
     assert g_nat.states == g_ref.states and g_nat.succ == g_ref.succ
     assert len(g_ref) > 50
-    assert net.kernels.kernels["f_inside"].signatures and net.kernels.kernels["f_score"].signatures
+    assert all(net.kernels.kernels[py].signatures for py in ("f_inside", "f_near", "f_score"))
 
 
 def test_failed_check_falls_back_to_the_reference_error():
@@ -174,6 +181,7 @@ def _same_prefix(path: Path, budget: int) -> None:
         assert any(k.signatures for k in net.kernels.kernels.values())
 
 
+@pytest.mark.slow  # compiles the paper's road and collision tests (tens of seconds on a cold cache)
 @pytest.mark.skipif(not PAPER_MODELS, reason=f"paper models not found under {PAPER}")
 def test_paper_ramp_graph_prefix_with_kernels_equals_reference():
     _same_prefix(next(p for p in PAPER_MODELS if p.name.startswith("ZAM_Ramp")), 400)

@@ -222,6 +222,28 @@ def b_fint(x, pos):
         _fail()
     return v
 
+def b_round(x):
+    _fin(x)
+    a = abs(x)
+    r = math.floor(a)
+    if a - r >= 0.5:
+        r += 1.0
+    return math.copysign(r, x)
+
+def b_fmin(x, y):
+    if x != x:
+        return y
+    if y != y:
+        return x
+    return y if y < x else x
+
+def b_fmax(x, y):
+    if x != x:
+        return y
+    if y != y:
+        return x
+    return y if y > x else x
+
 def b_abs(a, pos):
     return _i32(abs(a), pos)
 
@@ -242,7 +264,7 @@ def _aeq(a, b):
 
 
 _NATIVE_BUILTINS = frozenset(["pow", "fabs", "cos", "sin", "tan", "atan", "atan2", "exp", "floor", "ceil",
-                              "hypot", "fint", "abs"])
+                              "hypot", "fint", "abs", "round", "fmin", "fmax"])
 
 
 @dataclass
@@ -484,10 +506,38 @@ class NativeFunctionCompiler(FunctionCompiler):
     def type_default(self, t: VT) -> str:
         return self.kernels.default(t)
 
+    def init_code(self, e: Expr, t: VT, scope: Scope) -> str:
+        """A local aggregate's ``{...}`` initialiser of constant leaves: a fresh copy of a flat constant."""
+        if e.kind != "initlist":
+            return super().init_code(e, t, scope)
+        flat: list = []
+        self._const_leaves(e, t, scope, flat)
+        self.kernels.counter += 1
+        name = f"_KI{self.kernels.counter}"
+        self.kernels.constants[name] = flat
+        return f"{name}.copy()"
+
+    def _const_leaves(self, e: Expr, t: VT, scope: Scope, out: list) -> None:
+        if t.kind in ("array", "struct"):
+            types = [t.elem] * t.size if t.kind == "array" else [ft for _, ft in t.fields]
+            if e.kind != "initlist" or len(e.args) != len(types):
+                raise NativeUnsupported("a list initialiser that is not a constant of the declared shape")
+            for a, at in zip(e.args, types):
+                self._const_leaves(a, at, scope, out)
+            return
+        if t.kind not in ("int", "bool") or e.kind == "initlist":
+            raise NativeUnsupported(f"a list initialiser with a {t.kind} leaf")
+        try:
+            v = self.const_int(e, scope, "initialiser")
+        except EvaluationError:
+            raise NativeUnsupported("a list initialiser with a leaf that is not constant") from None
+        if t.kind == "bool":
+            v = 1 if v else 0
+        elif not t.lo <= v <= t.hi:
+            raise NativeUnsupported("a list initialiser with a leaf out of its range")
+        out.append(v)
+
     def local_decls(self, decls, scope: Scope, ind: int) -> None:
-        for d in decls:
-            if hasattr(d, "init") and d.init is not None and d.init.kind == "initlist":
-                raise NativeUnsupported("a list initialiser inside a function")
         n0 = len(self.lines)
         super().local_decls(decls, scope, ind)
         for k in range(n0, len(self.lines)):  # aggregate defaults: fresh copies of the flat constant

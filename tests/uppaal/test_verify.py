@@ -203,8 +203,8 @@ def test_cli_text_json_and_refusals(tmp_path):
     r = run_cli(str(m), "-q", "E<> P.B", "--json")
     d = json.loads(r.stdout.splitlines()[0])
     assert {"query", "verdict", "time_s", "states"} <= set(d) and d["verdict"] == "satisfied"
-    r = run_cli(str(m), "-q", "simulate [<=10] {x}")
-    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "simulate" in r.stderr
+    r = run_cli(str(m), "-q", "E[<=10; 5] (max: x)")  # a statistical estimate: refused
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "estimate" in r.stderr
     bad = tmp_path / "strict.xml"
     bad.write_text(nta("", template("P", [("a", "A"), ("b", "B")], [("a", "b", {"guard": "x &lt; 2"})], "a",
                                     decl="clock x;"), "system P;"))

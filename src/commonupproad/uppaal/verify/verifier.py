@@ -73,7 +73,7 @@ class Verifier:
     """Answers queries on one model.  The graph is explored once, on the first query that needs it,
     with the clock ceiling of every query given to :meth:`prepare`."""
 
-    def __init__(self, model, limits: G.Limits = G.Limits(), network: Optional[Network] = None):
+    def __init__(self, model, limits: G.Limits = G.Limits(), network: Optional[Network] = None, seed: int = 0):
         self.t_build = time.perf_counter()
         self.net = network if network is not None else build_network(model)
         self.t_build = time.perf_counter() - self.t_build
@@ -85,6 +85,7 @@ class Verifier:
         self.on_the_fly = True
         self.deadline: Optional[Deadline] = None  # of the query being answered
         self.unfinished: set = set()  # strategies whose defining query was inconclusive
+        self.seed = seed  # of simulate
 
     # ------------------------------------------------------------------ preparation
     def prepare(self, queries: Sequence[VerifierQuery]) -> None:
@@ -120,7 +121,7 @@ class Verifier:
             from .optimize import compile_optimize
             return compile_optimize(self.net, f, pc)
         if isinstance(f, A.Simulate):
-            pc.fail("simulate: statistical (SMC) queries are not answered by symbolic verification")
+            return _compile_simulate(q, f, pc)
         if isinstance(f, A.Estimate):
             pc.fail("E[<=T; N] (max: ...): statistical (SMC) estimates are not answered by symbolic "
                     "verification")
@@ -203,6 +204,8 @@ class Verifier:
 
     def _answer_in_time(self, vq: VerifierQuery, text: str, t0: float, c0: float) -> QueryResult:
         q = vq.query
+        if "simulate" in vq.compiled:
+            return self._simulate(vq, text, t0, c0)
         if q.under is not None and q.under in self.unfinished:
             return QueryResult(text, INCONCLUSIVE, 0.0, len(self.graph) if self.graph is not None else 0,
                                notes=(f"strategy {q.under} is unknown: the query that defines it was "
@@ -230,6 +233,25 @@ class Verifier:
         self.cpu[vq.index] = time.process_time() - c0
         return QueryResult(text, verdict, time.perf_counter() - t0, len(g), strategy=extra.get("strategy"),
                            value=extra.get("value"), notes=tuple(notes))
+
+    def _simulate(self, vq: VerifierQuery, text: str, t0: float, c0: float) -> QueryResult:
+        from .simulate import simulate_network, traces_text
+
+        bound, runs, fns, texts = vq.compiled["simulate"]
+        net = self.net
+        for fn in fns:
+            fn.__globals__["_dead"] = lambda s, _net=net: not _net.successors(s)
+        rs = simulate_network(net, fns, bound, runs, self.seed, self.deadline)
+        ended = {why: sum(r.ended == why for r in rs) for why in ("bound", "deadlock", "zeno")}
+        notes = (f"{runs} random run(s) of at most {bound} time unit(s) (seed {self.seed}): {ended['bound']} reached "
+                 f"the bound, {ended['deadlock']} deadlocked or time-locked, {ended['zeno']} cut after "
+                 "too many moves without time passing",)
+        trace = {"expressions": list(texts), "runs": [[[list(p) for p in r.points[k]] for r in rs]
+                                                      for k in range(len(texts))],
+                 "end": [r.end for r in rs], "ended": [r.ended for r in rs], "moves": [r.moves for r in rs],
+                 "text": traces_text(texts, rs)}
+        self.cpu[vq.index] = time.process_time() - c0
+        return QueryResult(text, SATISFIED, time.perf_counter() - t0, 0, notes=notes, trace=trace)
 
     def _strategy(self, name: Optional[str]) -> Optional[dict]:
         if name is None:
@@ -301,6 +323,24 @@ class Verifier:
         return INCONCLUSIVE, {}
 
 
+def _compile_simulate(q: A.Query, f: A.Simulate, pc: PropertyCompiler) -> dict:
+    """``simulate [<=T; N] {e, ...}``: (T, N, compiled expressions, their texts)."""
+    from ...query.expressions import unparse
+
+    if q.under is not None:
+        pc.fail("simulate ... under a strategy is not supported by the network verifier")
+    code, _ = pc.expr(f.bound)
+    if "_S" in code:
+        pc.fail("the time bound of simulate must be a constant")
+    bound = eval(code, dict(pc.ns))
+    if bound != int(bound) or bound < 0:
+        pc.fail(f"the time bound {bound} of simulate must be a non-negative integer")
+    if f.runs < 1:
+        pc.fail(f"simulate needs at least one run, got {f.runs}")
+    fns = [pc.compile(e) for e in f.expressions]
+    return {"simulate": (int(bound), f.runs, fns, [unparse(e) for e in f.expressions])}
+
+
 # ====================================================================== formatting
 def format_verifyta(results: Sequence[QueryResult], queries: Sequence[VerifierQuery],
                     cpu: Optional[dict] = None) -> str:
@@ -315,13 +355,19 @@ def format_verifyta(results: Sequence[QueryResult], queries: Sequence[VerifierQu
         word = {SATISFIED: "is satisfied", NOT_SATISFIED: "is NOT satisfied"}.get(r.verdict, "may be satisfied "
                                                                                       "(inconclusive)")
         lines.append(f" -- Formula {word}.")
+        secs = r.time_s if cpu is None or vq.index not in cpu else cpu[vq.index]
+        if r.trace is not None and "text" in r.trace:  # simulate: the runs, as verifyta prints them
+            lines += r.trace["text"].rstrip("\n").split("\n")
+            lines.append(f" -- CPU user time used : {secs * 1000:.0f} ms")
+            lines += [f"    {n}" for n in r.notes]
+            lines.append("")
+            continue
         if r.value is not None:
             lines.append(f" -- Result: {r.value:.6g}")
         if r.strategy:
             lines.append(f" -- Strategy stored: {r.strategy}")
         lines.append(f" -- States stored : {r.states} states")
         lines.append(f" -- States explored : {r.states} states")
-        secs = r.time_s if cpu is None or vq.index not in cpu else cpu[vq.index]
         lines.append(f" -- CPU user time used : {secs * 1000:.0f} ms")
         lines += [f"    {n}" for n in r.notes]
         lines.append("")
@@ -330,7 +376,7 @@ def format_verifyta(results: Sequence[QueryResult], queries: Sequence[VerifierQu
 
 def run_command(model: Path, queries: Optional[Path], texts: Sequence[str], as_json: bool,
                 state_budget: Optional[int], time_limit: Optional[float],
-                started: Optional[float] = None) -> tuple[int, str, list[str]]:
+                started: Optional[float] = None, seed: int = 0) -> tuple[int, str, list[str]]:
     """``uppaal verify``: (exit code, stdout, stderr lines).  0 every query answered, 2 a query is not
     supported (one line each on stderr), 3 a limit or Ctrl-C left a verdict inconclusive.  The time limit
     counts from ``started`` (the command's start, a ``time.perf_counter()`` time; default: now) and covers
@@ -349,7 +395,7 @@ def run_command(model: Path, queries: Optional[Path], texts: Sequence[str], as_j
     qs = read_queries(queries, texts) if queries is not None or texts else None
     started = time.perf_counter() if started is None else started
     v = Verifier(model, G.Limits(state_budget, time_limit,
-                                 None if time_limit is None else started + float(time_limit)))
+                                 None if time_limit is None else started + float(time_limit)), seed=seed)
     if qs is None:
         qs = model_queries(v.net)
         if not qs:

@@ -1,0 +1,158 @@
+"""``simulate [<=T; N] {e1, e2, ...}`` on a network: N random runs over digitised time, as UPPAAL's
+simulator chooses (uniformly over the delays the invariants allow, then uniformly over the edges enabled
+after that delay).
+
+A run starts in the initial state at time 0.  Each step delays ``d`` time units, ``d`` uniform in
+``0 .. dmax`` where ``dmax`` is the longest delay the invariants (and urgent or committed locations) allow
+without passing ``T``, then takes one of the discrete moves enabled at ``t + d`` (every edge, handshake
+pair and broadcast combination counts once), uniformly; when none is enabled the run waits on from there.
+A run ends when it cannot move any more (a deadlock or a time-lock), at time ``T`` when nothing is enabled,
+or after ``MAX_STEPS`` discrete moves (a Zeno loop).  Clocks count up to ``T`` during the runs (the
+digitisation's ceiling is raised), so clock values are exact at integer times.
+
+Each expression's trace is a step function written as verifyta writes it: ``(time, value)`` points where it
+changes, a point before and after a discrete jump, and the run's last time.  Values are taken at integer
+times: a value that changes during a delay (a clock, or a comparison with a clock) is sampled at each
+time unit.  ``hybrid clock``s are abstracted away in this network (as in symbolic queries) and cannot be
+simulated here.
+"""
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+
+from ...engine.deadline import Ticker
+
+#: discrete moves after which a run is cut (a run that never lets time pass)
+MAX_STEPS = 100_000
+
+
+@dataclass(frozen=True)
+class SimulationRun:
+    """One run: per expression, its (time, value) points; how the run ended; its discrete moves."""
+
+    points: tuple  # per expression: ((t, v), ...)
+    end: float
+    ended: str  # "bound", "deadlock", "zeno"
+    moves: int
+
+
+def _value(v):
+    if isinstance(v, bool):
+        return int(v)
+    if isinstance(v, float) and v.is_integer() and abs(v) < 2 ** 53:
+        return int(v)
+    return v
+
+
+class _Trace:
+    """The points of one expression along one run (flat stretches kept as two points)."""
+
+    def __init__(self, v):
+        self.pts = [(0, v)]
+        self.pending = None  # latest time the last value was seen again, not yet written
+
+    def see(self, t, v) -> None:
+        last_t, last_v = self.pts[-1]
+        if v == last_v:
+            self.pending = t
+            return
+        if self.pending is not None and self.pending > last_t:
+            self.pts.append((self.pending, last_v))
+        self.pts.append((t, v))
+        self.pending = None
+
+    def jump(self, t, old, new) -> None:
+        """A discrete change at time t: (t, old) then (t, new)."""
+        last_t, last_v = self.pts[-1]
+        if new == old:
+            self.see(t, new)
+            return
+        if last_t != t or last_v != old:
+            self.pts.append((t, old))
+        self.pts.append((t, new))
+        self.pending = None
+
+    def close(self, t) -> tuple:
+        last_t, last_v = self.pts[-1]
+        if t > last_t:
+            self.pts.append((t, last_v))
+        return tuple(self.pts)
+
+
+def simulate_network(net, fns, bound: int, runs: int, seed: int = 0, deadline=None) -> list:
+    """``runs`` random runs of ``net`` up to time ``bound`` with the values of ``fns`` (functions of the state
+    tuple) along them."""
+    rng = random.Random(seed)
+    saved = net.clock_bound
+    if bound > saved:
+        net.set_clock_bound(bound)
+    ticker = Ticker(deadline, "simulating the network")
+    try:
+        return [_run(net, fns, bound, rng, ticker) for _ in range(runs)]
+    finally:
+        if net.clock_bound != saved:
+            net.set_clock_bound(saved)
+
+
+def _values(fns, state) -> list:
+    return [_value(f(state)) for f in fns]
+
+
+def _run(net, fns, bound: int, rng: random.Random, ticker: Ticker) -> SimulationRun:
+    state = net.initial
+    t = 0
+    values = _values(fns, state)
+    traces = [_Trace(v) for v in values]
+    moves = 0
+    succ = net.successors(state)
+    while True:
+        ticker.tick()
+        # the delays the invariants allow, up to the bound: chain[d] = (state, successors) after d units
+        chain = [(state, succ)]
+        while t + len(chain) - 1 < bound:
+            ticker.tick()
+            delay = next((s for s in chain[-1][1] if s[2] is None), None)
+            if delay is None:
+                break
+            chain.append((delay[0], net.successors(delay[0])))
+        dmax = len(chain) - 1
+        d = rng.randint(0, dmax) if dmax else 0
+        for k in range(1, d + 1):
+            vals = _values(fns, chain[k][0])
+            for tr, v in zip(traces, vals):
+                tr.see(t + k, v)
+            values = vals
+        state, succ = chain[d]
+        t += d
+        edges = [s for s in succ if s[2] is not None]
+        if not edges:
+            if dmax == 0:  # nothing can happen any more (or the bound is reached)
+                return SimulationRun(tuple(tr.close(t) for tr in traces), t,
+                                     "bound" if t >= bound else "deadlock", moves)
+            continue
+        state = rng.choice(edges)[0]
+        moves += 1
+        vals = _values(fns, state)
+        for tr, old, new in zip(traces, values, vals):
+            tr.jump(t, old, new)
+        values = vals
+        if moves >= MAX_STEPS:
+            return SimulationRun(tuple(tr.close(t) for tr in traces), t, "zeno", moves)
+        succ = net.successors(state)
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def traces_text(texts, runs: list) -> str:
+    """verifyta's simulate output: ``expr:`` then ``[i]: (t,v) (t,v) ...`` per run."""
+    lines = []
+    for k, text in enumerate(texts):
+        lines.append(f"{text}:")
+        for i, r in enumerate(runs):
+            lines.append(f"[{i}]: " + " ".join(f"({_fmt(tt)},{_fmt(v)})" for tt, v in r.points[k]))
+    return "\n".join(lines) + "\n"

@@ -91,6 +91,20 @@ def _command_started() -> float:
     return now - age if 0.0 <= age < 3600.0 else now
 
 
+def _start_checker():
+    """The drivability checker loading in a forked process from the command's first moment (its imports take
+    about as long as the command's own, on the other CPU), or None where no process can be forked.  It ends
+    with the command (click closes it with the command's context)."""
+    from .commonroad.validation import PreparedValidation
+
+    try:
+        checker = PreparedValidation()
+    except (OSError, AssertionError):  # no process to spare: run_plan loads it when needed
+        return None
+    click.get_current_context().call_on_close(checker.close)
+    return checker
+
+
 def _fail(message: str) -> None:
     raise InputError(message)
 
@@ -213,6 +227,7 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
          overwrite: bool = False, mp4: bool = False, fan: bool = False) -> int:
     """Find a safe plan on SCENARIO (or --demo) and write it back as CommonRoad files and a GIF."""
     started = _command_started()  # the time limit counts from here: loading and route planning included
+    checker = None if no_validate else _start_checker()  # loads beside this process's imports
     from .engine.explore import Limits
     from .game.options import preset as make_preset
     from .planning import prepare_output_dir, run_plan
@@ -274,7 +289,7 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
     with Progress.for_cli(quiet, total=4 + (not no_validate) + (not no_gif) + (not no_plots)) as phases:
         report = run_plan(scenario, out, planning_problem, options, limits, gif=not no_gif,
                           validate=not no_validate, plots=not no_plots, planner=planner, receding=receding,
-                          progress=phases, overwrite=overwrite, mp4=mp4, fan=fan)
+                          progress=phases, overwrite=overwrite, mp4=mp4, fan=fan, checker=checker)
         phases.finish(report.seconds.get("total"))
     click.echo(report.to_json() if as_json else report.to_text())
     return report.exit_code

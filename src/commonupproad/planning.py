@@ -205,6 +205,7 @@ def run_plan(
     overwrite: bool = False,
     mp4: bool = False,
     fan: bool = False,
+    checker=None,
 ) -> PlanReport:
     """Plan on one CommonRoad scenario and write the results into ``out``.
 
@@ -215,6 +216,9 @@ def run_plan(
     ``seconds`` become the report's ``seconds``.
     ``mp4``: also plan.mp4 (the GIF's frames as H.264, where an encoder exists; with ``gif`` only).
     ``fan``: also fan.gif (sampled safe runs of the strategy as moving ghosts; with ``plots`` only).
+    ``checker``: a :class:`~.commonroad.validation.PreparedValidation` made without a scenario before this call
+    (the command line makes it when it starts, so the checker loads beside the imports); it reads the scenario
+    file once that is known to be good, and is closed by this call.  Without it, one is made after loading.
     Every file is staged inside ``out`` and moved into place when the run ends
     (:class:`commonupproad.outputs.OutputTransaction`); a folder holding another run's files is refused
     unless ``overwrite``.
@@ -222,12 +226,23 @@ def run_plan(
     progress = progress if progress is not None else Progress("off")
     compile_notice(progress)
     t_start = time.perf_counter()
-    inputs = load_inputs(scenario_path, planning_problem_id, options, planner, receding)
-    transaction = OutputTransaction(out, (inputs.scenario_path,), overwrite)  # all files appear together at the end
-    out = transaction.begin()  # only once the input is known to be good: the staging folder
+    prepared = checker if validate else None
+    if checker is not None and not validate:
+        checker.close()
+    try:
+        inputs = load_inputs(scenario_path, planning_problem_id, options, planner, receding)
+        transaction = OutputTransaction(out, (inputs.scenario_path,), overwrite)  # all files appear at the end
+        out = transaction.begin()  # only once the input is known to be good: the staging folder
+    except BaseException:
+        if prepared is not None:
+            prepared.close()
+        raise
     progress.add("load", inputs.seconds)
     # the drivability checker loads in a forked process while the plan is found
-    prepared = prepare_validation(inputs) if validate else None
+    if prepared is not None:
+        prepared.load_scenario(inputs.scenario_path, inputs.scenario, inputs.problems)
+    elif validate:
+        prepared = prepare_validation(inputs)
     try:
         result = choose_planner(inputs, limits).plan(inputs.task)
         for phase, secs in result.seconds.items():

@@ -169,3 +169,27 @@ def test_prepared_validation_gives_the_same_verdicts(demo_dir):
     unused = PreparedValidation(scenario, problems)
     unused.close()
     assert not unused._proc.is_alive()
+
+
+def test_prepared_validation_made_before_the_scenario_reads_its_file(demo_dir):
+    from commonupproad.commonroad.validation import PreparedValidation
+    from commonupproad.errors import Error
+
+    task, solution = _short_plan(demo_dir)
+    scenario, problems = read_scenario(task.source)
+    early = PreparedValidation()  # the checker loads before the scenario is known
+    with pytest.raises(Error, match="load_scenario"):
+        early.start(solution)
+    early.load_scenario(task.source, scenario, problems)
+    report = early.start(solution).result()
+    early.close()
+    assert report == validate(scenario, problems, solution)
+    moved = solution.planning_problem_solutions[0].trajectory.state_list[5]
+    moved.position = moved.position + 1.5  # off the lane and infeasible: the file's scenario judges it
+    other = PreparedValidation()
+    other.load_scenario(task.source, scenario, problems)
+    assert not other.start(solution).result().valid
+    other.close()
+    unused = PreparedValidation()
+    unused.close()  # ends at once, loading or not
+    assert not unused._proc.is_alive()

@@ -9,7 +9,11 @@ feasibility of the KS trajectory (``trajectory_feasibility``) and goal
 reached, each in its own forked process, all at once (the feasibility check in
 one part per CPU: it checks every transition of the trajectory on its own, so
 each part holds consecutive transitions). :class:`PreparedValidation` loads the
-checker in a forked process beforehand (while the plan is found).  The road
+checker in a forked process beforehand (while the plan is found); made without
+a scenario (``plan`` makes it when the command starts, so the checker's imports
+run beside the command's own), it reads the scenario file itself once
+:meth:`PreparedValidation.load_scenario` names it. This module imports
+commonroad-io and the checker only inside its functions.  The road
 boundary is by default the checker's triangulation
 (what ``valid_solution`` uses; it needs the ``triangle`` package), falling back
 to its ``obb_rectangles`` boundary (more conservative at junctions) without
@@ -25,13 +29,14 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import asdict, dataclass
-from typing import Optional
-
-from commonroad.common.solution import Solution
-from commonroad.planning.planning_problem import PlanningProblemSet
-from commonroad.scenario.scenario import Scenario
+from typing import TYPE_CHECKING, Optional
 
 from ..errors import ArgumentError
+
+if TYPE_CHECKING:
+    from commonroad.common.solution import Solution
+    from commonroad.planning.planning_problem import PlanningProblemSet
+    from commonroad.scenario.scenario import Scenario
 
 PASS, FAIL, ERROR = "pass", "fail", "error"
 #: the name of the drivability checker's continuous (OBB-sum swept volume) collision check
@@ -162,28 +167,44 @@ class PreparedValidation:
     (:func:`start_validation`'s, forked from that process) do not pay the checker's import again.
 
     ``scenario`` and ``problems`` are those of the moment this object is made (the process is a fork): obstacles
-    added to ``scenario`` later are not seen by the checks.  Should the process be gone, :meth:`start` runs
+    added to ``scenario`` later are not seen by the checks.  Made with ``scenario=None``, the process loads the
+    checker at once and reads the scenario file :meth:`load_scenario` names (the file the caller's ``scenario``
+    was read from, so both are the same).  Should the process be gone, :meth:`start` runs
     :func:`start_validation` here instead.  :meth:`close` ends an unused process."""
 
-    def __init__(self, scenario: Scenario, problems: PlanningProblemSet, road_boundary: str = "auto",
-                 time_limit: float = 60.0):
+    def __init__(self, scenario: "Optional[Scenario]" = None, problems: "Optional[PlanningProblemSet]" = None,
+                 road_boundary: str = "auto", time_limit: float = 60.0):
         import multiprocessing as mp
 
         if road_boundary not in ("auto", "triangulation", "obb_rectangles"):
             raise ArgumentError(f"unknown road boundary method {road_boundary!r}")
         self._scenario, self._problems = scenario, problems
         self._road_boundary, self._time_limit = road_boundary, time_limit
+        self._busy = False  # a solution was handed over: the process may have forked the checks
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
         # not a daemon: it forks the checks (its end is :meth:`close` or the pipe's, not the interpreter's exit)
-        self._proc = ctx.Process(target=_serve, args=(child, scenario, problems, road_boundary, time_limit))
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn, scenario, problems, road_boundary,
+                                                      time_limit))
         self._proc.start()
         child.close()
 
-    def start(self, solution: Solution, exclude_ids=frozenset()) -> PendingValidation:
-        """The checks of ``solution`` (``exclude_ids``: obstacles of the caller's scenario the checks ignore)."""
+    def load_scenario(self, path, scenario: "Scenario", problems: "PlanningProblemSet") -> None:
+        """For one made without a scenario: the process reads ``path``, the file ``scenario`` and ``problems``
+        were read from (they are kept here for checking in this process, should the other be gone)."""
+        self._scenario, self._problems = scenario, problems
         try:
-            self._conn.send((solution, frozenset(exclude_ids)))
+            self._conn.send(("scenario", str(path)))
+        except (OSError, ValueError):  # the process is gone: start() checks here
+            pass
+
+    def start(self, solution: "Solution", exclude_ids=frozenset()) -> PendingValidation:
+        """The checks of ``solution`` (``exclude_ids``: obstacles of the caller's scenario the checks ignore)."""
+        if self._scenario is None:
+            raise ArgumentError("PreparedValidation.start: load_scenario() first (made without a scenario)")
+        self._busy = True
+        try:
+            self._conn.send(("solution", solution, frozenset(exclude_ids)))
         except (OSError, ValueError):  # the process is gone (an interrupt, the OOM killer): check here
             self.close()
             return start_validation(self._scenario, self._problems, solution, self._road_boundary,
@@ -212,6 +233,8 @@ class PreparedValidation:
             self._conn.close()
         except OSError:
             pass
+        if not self._busy and self._proc.is_alive():  # still loading or waiting: nothing of it to wait for
+            self._proc.kill()
         self._proc.join(0.5)
         if self._proc.is_alive():
             self._proc.kill()
@@ -222,11 +245,14 @@ class PreparedValidation:
 CHECK_NAMES = ("collision", CONTINUOUS, "road compliance", "kinematic feasibility", "goal reached")
 
 
-def _serve(conn, scenario, problems, road_boundary: str, time_limit: float) -> None:
-    """The process of a :class:`PreparedValidation`: load the checker, wait for one solution, send its report."""
+def _serve(conn, parent_end, scenario, problems, road_boundary: str, time_limit: float) -> None:
+    """The process of a :class:`PreparedValidation`: load the checker, (without ``scenario``: wait for the
+    scenario file's path and read it), wait for one solution, send its report."""
     import multiprocessing as mp
     import os
     import signal
+
+    parent_end.close()  # the caller's end: its closing (or the caller's death) ends the waits below
 
     def stop(signum, frame):  # Ctrl-C or the parent's end: the checks stop with this process, silently
         for child in mp.active_children():
@@ -242,7 +268,14 @@ def _serve(conn, scenario, problems, road_boundary: str, time_limit: float) -> N
 
             triangle_available()
             job = conn.recv()
-            solution, exclude_ids = job
+            if job[0] == "scenario":
+                from .._quiet import quiet_commonroad
+                from commonroad.common.file_reader import CommonRoadFileReader
+
+                with quiet_commonroad():
+                    scenario, problems = CommonRoadFileReader(job[1]).open()
+                job = conn.recv()
+            _, solution, exclude_ids = job
             report = start_validation(scenario, problems, solution, road_boundary, time_limit,
                                       exclude_ids).result()
         conn.send(report)

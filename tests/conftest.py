@@ -51,3 +51,24 @@ def demo_dir(tmp_path_factory) -> dict[str, Path]:
 
     directory = tmp_path_factory.mktemp("demos")
     return {name: demo.write(directory) for name, demo in DEMOS.items()}
+
+
+@pytest.fixture(scope="session")
+def demo_synthesis(demo_dir):
+    """``get(name) -> (task, game, plan)``: a demo's game under the demo's own options, synthesised once per test
+    run and shared by the tests that only read it (the plan, its strategy, its run)."""
+    cache: dict = {}
+
+    def get(name: str):
+        if name not in cache:
+            from commonupproad.engine import Limits, synthesize
+            from commonupproad.game import TimedGame
+            from commonupproad.scenario import load_task
+            from commonupproad.scenario.demos import DEMOS
+
+            task = load_task(demo_dir[name])
+            game = TimedGame(task, DEMOS[name].options())
+            cache[name] = (task, game, synthesize(game, Limits(max_states=2_000_000)))
+        return cache[name]
+
+    return get

@@ -4,8 +4,8 @@ Bad input must exit with code 2 and exactly one line on stderr naming the cause
 (no traceback); the happy paths must write loadable CommonRoad files. Most
 cases call the console entry point ``commonupproad.cli.main`` in this process
 (same argument parsing, error mapping and exit codes, without paying the
-interpreter start and imports per case); the demo plan, ``--version`` and
-Ctrl-C run the real command in a subprocess (``python -m commonupproad.cli``).
+interpreter start and imports per case); ``--version`` and Ctrl-C run the
+real command in a subprocess (``python -m commonupproad.cli``).
 """
 from __future__ import annotations
 
@@ -257,7 +257,7 @@ def test_info_json(demo_dir, tmp_path):
 def planned(tmp_path_factory):
     """One ``plan --demo --json --quiet`` run (with the GIF), shared by the output checks."""
     out = tmp_path_factory.mktemp("plan") / "out"
-    result = run_cli("plan", "--demo", "--out", out, "--json", "--quiet", cwd=out.parent, subprocess_run=True)
+    result = run_cli("plan", "--demo", "--out", out, "--json", "--quiet", cwd=out.parent)
     return result, out
 
 

@@ -79,26 +79,33 @@ def _assert_as_in_process(out: Path, in_process: dict, ignore=()) -> None:
         assert _solution(out / "plans" / r["task_id"]) == solution
 
 
-def test_process_pool_and_local_cluster_give_identical_rows(scenarios, in_process, tmp_path, capsys):
-    pytest.importorskip("distributed")
-    from commonupproad.batch import DaskExecutor
-
+def test_process_pool_gives_the_in_process_rows(scenarios, in_process, tmp_path, capsys):
     tasks, _ = make_tasks([scenarios], settings_grid(UNICYCLE, {"horizon": [2]}))
     pool = run_batch(tasks, tmp_path / "pool", ProcessPool(1), BatchOptions(progress=True))
-    dask = run_batch(tasks, tmp_path / "dask", DaskExecutor(local=True, jobs=1), BatchOptions())
-    assert pool.exit_code == dask.exit_code == 0
+    assert pool.exit_code == 0
     rows = _rows(tmp_path / "pool")
     assert len(rows) == len(tasks) and all(r["status"] == "ok" for r in rows)
     assert all(r["check_collision"] in ("pass", "fail") for r in rows)  # validated by the checker
-    assert rows == _rows(tmp_path / "dask")
     _assert_as_in_process(tmp_path / "pool", in_process)
-    _assert_as_in_process(tmp_path / "dask", in_process)
     bar = capsys.readouterr().err
     assert "2/2" in bar and "done 2, failed 0" in bar and "/min" in bar  # the progress bar
     workers = {r["worker"] for r in read_csv(tmp_path / "pool" / "results.csv")}
     assert (tmp_path / "pool" / "summary.md").read_text().count("| ") > 4 and len(workers) >= 1
     assert (tmp_path / "pool" / "summary.png").stat().st_size > 1000
     assert (tmp_path / "pool" / "results.parquet").exists() == _has_pyarrow()
+
+
+@pytest.mark.slow
+def test_local_cluster_gives_the_rows_of_the_process_pool(scenarios, in_process, tmp_path):
+    pytest.importorskip("distributed")
+    from commonupproad.batch import DaskExecutor
+
+    tasks, _ = make_tasks([scenarios], settings_grid(UNICYCLE, {"horizon": [2]}))
+    pool = run_batch(tasks, tmp_path / "pool", ProcessPool(1), BatchOptions())
+    dask = run_batch(tasks, tmp_path / "dask", DaskExecutor(local=True, jobs=1), BatchOptions())
+    assert pool.exit_code == dask.exit_code == 0
+    assert _rows(tmp_path / "pool") == _rows(tmp_path / "dask")
+    _assert_as_in_process(tmp_path / "dask", in_process)
 
 
 def test_a_time_limit_that_decides_a_task_is_named_in_its_row(scenarios, tmp_path):
@@ -118,7 +125,7 @@ def test_a_time_limit_that_decides_a_task_is_named_in_its_row(scenarios, tmp_pat
 def test_shared_scenarios_plan_the_same_on_every_executor(shared_dir, tmp_path):
     """Two shared scenarios whose first plan misses the goal and a retry reaches it, with a limit far away:
     in-process, 2 workers of the process pool and a 2-worker LocalCluster give the same rows and the same
-    trajectories, bit for bit (one worker: the default tests, on the demos)."""
+    trajectories, bit for bit (one worker: the tests on the demos)."""
     pytest.importorskip("distributed")
     from commonupproad.batch import DaskExecutor
 

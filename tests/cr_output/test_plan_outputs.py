@@ -39,14 +39,9 @@ def test_report_md(planned):
     assert report.verdict in md and "kinematic feasibility" in md and "overview.png" in md
 
 
-def test_strategy_files_are_the_permissive_safe_strategy(planned, demo_dir, tmp_path):
-    from commonupproad.engine import synthesize
-    from commonupproad.game import GameModel
-    from commonupproad.scenario import load_task
-
+def test_strategy_files_are_the_permissive_safe_strategy(planned, demo_dir, demo_synthesis, tmp_path):
     report, out = planned
-    game = GameModel(load_task(demo_dir["overtake"]), DEMOS["overtake"].options())
-    plan = synthesize(game)
+    _, game, plan = demo_synthesis("overtake")
     table = np.load(out / "strategy_safe.npz")
     for t in range(game.horizon):
         assert np.array_equal(table[f"states_{t}"], plan.graph.layers[t])

@@ -9,18 +9,14 @@ from commonupproad.commonroad import plots
 from commonupproad.commonroad.fan import fan_gif, fan_trajectories, render_fan_frames, sample_fan
 from commonupproad.commonroad.report_md import write_report_md
 from commonupproad.commonroad.trajectory import run_to_trajectory
-from commonupproad.engine import synthesize
-from commonupproad.game import GameModel
-from commonupproad.scenario import load_task, read_scenario
+from commonupproad.scenario import read_scenario
 from commonupproad.scenario.demos import DEMOS
 from commonupproad.scenario.shapes import Rectangle
 
 
 @pytest.fixture(scope="module")
-def setup(demo_dir):
-    task = load_task(demo_dir["overtake"])
-    game = GameModel(task, DEMOS["overtake"].options())
-    plan = synthesize(game)
+def setup(demo_synthesis):
+    task, game, plan = demo_synthesis("overtake")
     assert plan.run is not None and plan.strategy is not None
     traj = run_to_trajectory(game, plan.run)
     scenario, problems = read_scenario(task.source)

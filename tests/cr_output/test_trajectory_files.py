@@ -8,18 +8,14 @@ from commonroad.common.solution import CommonRoadSolutionReader, VehicleModel, V
 
 from commonupproad.commonroad.files import make_solution, write_scenario_with_plan, write_solution
 from commonupproad.commonroad.trajectory import make_trajectory, run_to_trajectory
-from commonupproad.engine import Limits, synthesize
-from commonupproad.game import GameModel
 from commonupproad.scenario import load_task, read_scenario
 from commonupproad.scenario.demos import DEMOS
 
 
 @pytest.fixture(scope="module", params=sorted(DEMOS))
-def planned(request, demo_dir):
+def planned(request, demo_synthesis):
     name = request.param
-    task = load_task(demo_dir[name])
-    game = GameModel(task, DEMOS[name].options())
-    result = synthesize(game, Limits(max_states=2_000_000))
+    task, game, result = demo_synthesis(name)
     assert result.run is not None
     return name, task, game, result.run, run_to_trajectory(game, result.run)
 

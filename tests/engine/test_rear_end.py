@@ -70,6 +70,14 @@ def test_plan_command_names_the_assumption_and_exits_4(tmp_path, capsys):
     assert report["verdict"] == "safe_under_assumption" and report["safe"] is False
     assert report["assumption"] == FOLLOWER_ASSUMPTION and report["receding"]["rear_end"] == "follower"
     assert "assumption" in capsys.readouterr().out and (out / "solution.xml").exists()
+
+
+@pytest.mark.slow
+def test_plan_command_uses_the_strict_rule_by_default(tmp_path):
+    """The command's default run on the follower road (the Python API's default plan is checked above)."""
+    from commonupproad.cli import main
+
+    path = follower_road(tmp_path / "cli.xml")
     with pytest.raises(SystemExit) as exc:
         main(["plan", str(path), "--out", str(tmp_path / "o2"), "--no-gif", "--no-plots", "--no-validate"])
     assert exc.value.code == 0

@@ -47,10 +47,8 @@ def test_one_step_periods_deduplicate_before_predicates(demo_dir, opponents):
 
 
 @pytest.mark.parametrize("name", sorted(DEMOS))
-def test_demo_synthesis_plan_is_safe(demo_dir, name):
-    task = load_task(demo_dir[name])
-    game = TimedGame(task, DEMOS[name].options())
-    plan = synthesize(game)
+def test_demo_synthesis_plan_is_safe(demo_synthesis, name):
+    task, game, plan = demo_synthesis(name)
     assert plan.verdict == GOAL_REACHED and plan.safe == SATISFIED and plan.goal_guaranteed == SATISFIED
     traj = run_to_trajectory(game, plan.run)
     assert np.array_equal(np.diff(traj.time_steps), np.ones(len(traj) - 1))
@@ -66,12 +64,10 @@ def test_demo_synthesis_plan_is_safe(demo_dir, name):
 
 
 @pytest.mark.parametrize("name", sorted(DEMOS))
-def test_drivability_checker_agrees(demo_dir, name):
+def test_drivability_checker_agrees(demo_synthesis, name):
     from commonroad_dc.feasibility.solution_checker import boundary_collision, obstacle_collision
 
-    task = load_task(demo_dir[name])
-    game = TimedGame(task, DEMOS[name].options())
-    plan = synthesize(game)
+    task, game, plan = demo_synthesis(name)
     traj = run_to_trajectory(game, plan.run)
     scenario, problems = read_scenario(task.source)
     solution = make_solution(task, traj)

@@ -17,6 +17,7 @@ from commonupproad.errors import InputError
 from commonupproad.outputs import MANIFEST, PARTIAL_PREFIX, OutputTransaction, write_text_atomic
 
 FAST = ["--quiet", "--no-gif", "--no-plots", "--no-validate"]
+SHORT = ["--planner", "single", "--horizon", "5"]  # a short game: a complete run in little time
 
 
 def _command() -> list[str]:
@@ -128,15 +129,32 @@ def _plan(args, timeout=900):
                           env=_env())
 
 
+def _plan_in_process(args) -> subprocess.CompletedProcess:
+    """``plan ARGS`` through the console entry point in this process: the same parsing, refusals and exit codes
+    as the command, without an interpreter start per run (the signal tests run the real command)."""
+    import contextlib
+    import io
+
+    from commonupproad.cli import main
+
+    out, err, code = io.StringIO(), io.StringIO(), 0
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            main(["plan", *args])
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    return subprocess.CompletedProcess(["plan", *args], code, out.getvalue(), err.getvalue())
+
+
 def test_plan_refuses_its_own_output_as_input_and_another_runs_folder(tmp_path):
     out = tmp_path / "out"
-    first = _plan(["--demo", "--out", str(out), *FAST])
+    first = _plan_in_process(["--demo", "--out", str(out), *FAST, *SHORT])
     assert first.returncode == 0, first.stderr
     assert_consistent(out)
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and p.name != MANIFEST}
-    again = _plan(["--demo", "--out", str(out), *FAST])
+    again = _plan_in_process(["--demo", "--out", str(out), *FAST, *SHORT])
     assert again.returncode == 2 and "--overwrite" in again.stderr and len(again.stderr.splitlines()) == 1
-    own = _plan([str(out / "scenario_with_plan.xml"), "--out", str(out), "--overwrite", *FAST])
+    own = _plan_in_process([str(out / "scenario_with_plan.xml"), "--out", str(out), "--overwrite", *FAST, *SHORT])
     assert own.returncode == 2 and "own input" in own.stderr, own.stderr
     assert assert_consistent(out, before) == "unchanged"
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import itertools
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -190,8 +189,21 @@ def test_reachability_matches_brute_force(seed):
 
 # ------------------------------------------------------------------------------------------- CLI
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "commonupproad.cli", "uppaal", "verify", *args],
-                          capture_output=True, text=True, timeout=300)
+    """``commonupproad uppaal verify ARGS`` through the console entry point in this process (the command's
+    parsing, error lines and exit codes, without an interpreter start per call)."""
+    import contextlib
+    import io
+
+    from commonupproad.cli import main
+
+    out, err, code = io.StringIO(), io.StringIO(), 0
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            main(["uppaal", "verify", *args])
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    return subprocess.CompletedProcess(["commonupproad", "uppaal", "verify", *args], code, out.getvalue(),
+                                       err.getvalue())
 
 
 def test_cli_text_json_and_refusals(tmp_path):

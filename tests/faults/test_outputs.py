@@ -163,7 +163,7 @@ def test_a_refused_demo_writes_nothing(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "report.json").write_text("{}")  # another run's file
-    refused = _plan(["--demo", "--out", str(out), *FAST])
+    refused = _plan_in_process(["--demo", "--out", str(out), *FAST])
     assert refused.returncode == 2 and "--overwrite" in refused.stderr, refused.stderr
     assert sorted(p.name for p in out.iterdir()) == ["report.json"]  # no demo scenario written into it
 

@@ -11,7 +11,7 @@ import pytest
 from commonupproad.uppaal.verify import Verifier, read_queries
 from commonupproad.uppaal.verify.simulate import simulate_network
 
-from test_verify import nta, template
+from test_verify import nta, race, template
 
 # P: A (x <= 3) --x >= 1, n++, x = 0--> B --x >= 2--> A ; B has no invariant
 PINGPONG = nta("int n = 0; clock x;", template(
@@ -104,6 +104,18 @@ def test_deadlock_urgent_and_the_clock_ceiling():
         assert pts[-1] == [7, 7]
 
 
+def test_under_a_strategy_the_runs_stay_safe():
+    # the environment may strike at x = 3; the safety strategy leaves at x = 2 (test_verify.race)
+    free = _simulate(race(3), "simulate [<=6; 60] {P.Bad}")
+    assert any(pts[-1][1] == 1 for pts in free.trace["runs"][0])  # unguided, some runs are struck
+    v = Verifier(race(3))
+    rs = v.run(read_queries(None, ["strategy S = control: A[] !P.Bad", "simulate [<=6; 60] {P.Bad, P.B} under S"]))
+    assert rs[0].verdict == "satisfied" and rs[1].verdict == "satisfied", rs[1].notes
+    bad, b = rs[1].trace["runs"]
+    assert all(pts[-1][1] == 0 for pts in bad) and all(pts[-1][1] == 1 for pts in b)
+    assert all(next(t for t, v in pts if v == 1) == 2 for pts in b)  # it leaves exactly at x = 2
+
+
 def test_simulate_network_restores_the_clock_ceiling():
     from commonupproad.uppaal.verify import build_network
 
@@ -141,7 +153,7 @@ def test_cli_prints_the_runs_as_verifyta(tmp_path):
 @pytest.mark.parametrize("query,word", [
     ("simulate [<=n; 2] {x}", "constant"),
     ("simulate [<=10; 0] {x}", "at least one run"),
-    ("simulate [<=10; 2] {x} under S", "under a strategy"),
+    ("simulate [<=10; 2] {x} under S", "no strategy named 'S'"),
     ("simulate [<=10; 2] {x < 2}", "strict"),
     ("simulate [<=10; 2] {x +}", "1:"),
 ])

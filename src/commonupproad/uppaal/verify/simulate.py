@@ -15,6 +15,9 @@ changes, a point before and after a discrete jump, and the run's last time.  Val
 times: a value that changes during a delay (a clock, or a comparison with a clock) is sampled at each
 time unit.  ``hybrid clock``s are abstracted away in this network (as in symbolic queries) and cannot be
 simulated here.
+
+``simulate ... under S`` runs on the explored graph instead (:func:`simulate_graph`): the strategy limits
+the controller's moves (its edges and waiting), the environment keeps all of its own.
 """
 from __future__ import annotations
 
@@ -88,58 +91,80 @@ def simulate_network(net, fns, bound: int, runs: int, seed: int = 0, deadline=No
     if bound > saved:
         net.set_clock_bound(bound)
     ticker = Ticker(deadline, "simulating the network")
+
+    def moves(state):
+        return [(nxt, move is None) for nxt, _, move, _ in net.successors(state)]
+
     try:
-        return [_run(net, fns, bound, rng, ticker) for _ in range(runs)]
+        return [_run(net.initial, moves, lambda s: s, fns, bound, rng, ticker) for _ in range(runs)]
     finally:
         if net.clock_bound != saved:
             net.set_clock_bound(saved)
+
+
+def simulate_graph(graph, strategy: dict, fns, bound: int, runs: int, seed: int = 0, deadline=None) -> list:
+    """The runs of :func:`simulate_network` on an explored graph under a strategy (state index -> allowed
+    successor positions): the controller's moves (edges and waiting) are limited to the strategy, the
+    environment's are all kept; the choice among what is left is the same.  Clocks are the graph's,
+    counted up to its ceiling."""
+    rng = random.Random(seed)
+    ticker = Ticker(deadline, "simulating the network under a strategy")
+    succ, delay, states = graph.succ, graph.delay, graph.states
+
+    def moves(i):
+        allowed = strategy.get(i, ())
+        return [(j, k == delay[i]) for k, (j, c) in enumerate(succ[i]) if not c or k in allowed]
+
+    return [_run(0, moves, states.__getitem__, fns, bound, rng, ticker) for _ in range(runs)]
 
 
 def _values(fns, state) -> list:
     return [_value(f(state)) for f in fns]
 
 
-def _run(net, fns, bound: int, rng: random.Random, ticker: Ticker) -> SimulationRun:
-    state = net.initial
+def _run(start, moves_of, state_of, fns, bound: int, rng: random.Random, ticker: Ticker) -> SimulationRun:
+    """One run from ``start``: ``moves_of(key)`` lists ``(next key, is a delay of one unit)``, ``state_of(key)``
+    is the state tuple the expressions read."""
+    key = start
     t = 0
-    values = _values(fns, state)
+    values = _values(fns, state_of(key))
     traces = [_Trace(v) for v in values]
     moves = 0
-    succ = net.successors(state)
+    succ = moves_of(key)
     while True:
         ticker.tick()
-        # the delays the invariants allow, up to the bound: chain[d] = (state, successors) after d units
-        chain = [(state, succ)]
+        # the delays allowed up to the bound: chain[d] = (key, moves) after d units
+        chain = [(key, succ)]
         while t + len(chain) - 1 < bound:
             ticker.tick()
-            delay = next((s for s in chain[-1][1] if s[2] is None), None)
+            delay = next((k for k, is_delay in chain[-1][1] if is_delay), None)
             if delay is None:
                 break
-            chain.append((delay[0], net.successors(delay[0])))
+            chain.append((delay, moves_of(delay)))
         dmax = len(chain) - 1
         d = rng.randint(0, dmax) if dmax else 0
         for k in range(1, d + 1):
-            vals = _values(fns, chain[k][0])
+            vals = _values(fns, state_of(chain[k][0]))
             for tr, v in zip(traces, vals):
                 tr.see(t + k, v)
             values = vals
-        state, succ = chain[d]
+        key, succ = chain[d]
         t += d
-        edges = [s for s in succ if s[2] is not None]
+        edges = [k for k, is_delay in succ if not is_delay]
         if not edges:
             if dmax == 0:  # nothing can happen any more (or the bound is reached)
                 return SimulationRun(tuple(tr.close(t) for tr in traces), t,
                                      "bound" if t >= bound else "deadlock", moves)
             continue
-        state = rng.choice(edges)[0]
+        key = rng.choice(edges)
         moves += 1
-        vals = _values(fns, state)
+        vals = _values(fns, state_of(key))
         for tr, old, new in zip(traces, values, vals):
             tr.jump(t, old, new)
         values = vals
         if moves >= MAX_STEPS:
             return SimulationRun(tuple(tr.close(t) for tr in traces), t, "zeno", moves)
-        succ = net.successors(state)
+        succ = moves_of(key)
 
 
 def _fmt(v) -> str:

@@ -204,12 +204,12 @@ class Verifier:
 
     def _answer_in_time(self, vq: VerifierQuery, text: str, t0: float, c0: float) -> QueryResult:
         q = vq.query
-        if "simulate" in vq.compiled:
-            return self._simulate(vq, text, t0, c0)
         if q.under is not None and q.under in self.unfinished:
             return QueryResult(text, INCONCLUSIVE, 0.0, len(self.graph) if self.graph is not None else 0,
                                notes=(f"strategy {q.under} is unknown: the query that defines it was "
                                       "inconclusive",))
+        if "simulate" in vq.compiled:
+            return self._simulate(vq, text, t0, c0)
         fly = self._search(vq)
         if fly is not None:
             verdict, n, notes = fly
@@ -241,11 +241,26 @@ class Verifier:
         net = self.net
         for fn in fns:
             fn.__globals__["_dead"] = lambda s, _net=net: not _net.successors(s)
-        rs = simulate_network(net, fns, bound, runs, self.seed, self.deadline)
+        under = vq.query.under
+        if under is None:
+            rs = simulate_network(net, fns, bound, runs, self.seed, self.deadline)
+        else:
+            from .simulate import simulate_graph
+
+            try:
+                moves = self._strategy(under)  # defined on the explored graph
+            except InputError as e:
+                return QueryResult(text, "unsupported", time.perf_counter() - t0, 0, notes=(str(e),))
+            g = self.explore()
+            rs = simulate_graph(g, moves, fns, bound, runs, self.seed, self.deadline)
         ended = {why: sum(r.ended == why for r in rs) for why in ("bound", "deadlock", "zeno")}
-        notes = (f"{runs} random run(s) of at most {bound} time unit(s) (seed {self.seed}): {ended['bound']} reached "
-                 f"the bound, {ended['deadlock']} deadlocked or time-locked, {ended['zeno']} cut after "
-                 "too many moves without time passing",)
+        notes = (f"{runs} random run(s) of at most {bound} time unit(s) (seed {self.seed}"
+                 f"{', under ' + under if under else ''}): {ended['bound']} reached the bound, "
+                 f"{ended['deadlock']} deadlocked or time-locked, {ended['zeno']} cut after too many moves "
+                 "without time passing",)
+        if under:
+            notes += (f"under {under} the runs follow the explored graph: clocks count up to "
+                      f"{net.clock_bound + 1} there",)
         trace = {"expressions": list(texts), "runs": [[[list(p) for p in r.points[k]] for r in rs]
                                                       for k in range(len(texts))],
                  "end": [r.end for r in rs], "ended": [r.ended for r in rs], "moves": [r.moves for r in rs],
@@ -327,8 +342,6 @@ def _compile_simulate(q: A.Query, f: A.Simulate, pc: PropertyCompiler) -> dict:
     """``simulate [<=T; N] {e, ...}``: (T, N, compiled expressions, their texts)."""
     from ...query.expressions import unparse
 
-    if q.under is not None:
-        pc.fail("simulate ... under a strategy is not supported by the network verifier")
     code, _ = pc.expr(f.bound)
     if "_S" in code:
         pc.fail("the time bound of simulate must be a constant")

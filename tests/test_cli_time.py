@@ -18,6 +18,15 @@ def test_plan_crossing_sampled_and_continuous(tmp_path):
                 "--quiet", "--json", "--out", tmp_path / "c", cwd=tmp_path)
     rep = json.loads(r.stdout)
     assert r.returncode == 1 and rep["time"] == "continuous" and rep["verdict"] == "no_safe_plan"
+    # it explains itself: the crossing car defeats the one action sequence between the crossing's two time steps
+    from commonupproad.scenario import load_task
+    from commonupproad.scenario.demos import CROSSING_STEP, DEMOS
+
+    car = load_task(DEMOS["crossing"].write(tmp_path)).dynamic_obstacles[0].id
+    cex = rep["explanation"]["counterexample"]
+    assert cex["obstacle_ids"] == [car] and cex["time_step"] == CROSSING_STEP + 1 and cex["between_time_steps"]
+    assert rep["explanation"]["other_periods_tried"] is False
+    assert json.loads((tmp_path / "c" / "report.json").read_text())["explanation"]["counterexample"] == cex
 
 
 def test_time_continuous_needs_a_supported_model(tmp_path):

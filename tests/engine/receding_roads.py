@@ -68,10 +68,11 @@ def two_lane_road(path: Path, length: float, v0: float, parked_x: float, goal_x:
 def follower_road(path: Path, length: float = 220.0, ego_x: float = 30.0, v0: float = 10.0,
                   follower_x: float = 5.0, follower_v: float = 14.0, goal_x: tuple[float, float] = (150.0, 170.0),
                   goal_steps: tuple[int, int] = (0, 120), steps: int = 120, lanes: int = 2,
-                  name: str = "ZAM_Follower-1_1_T-1") -> Path:
+                  name: str = "ZAM_Follower-1_1_T-1", wall_x: float | None = None) -> Path:
     """``lanes`` same-direction lanes along x (the right one y in [-WIDTH, 0]); the ego in the right lane at
     ``ego_x`` with speed ``v0``; a car *behind it in the same lane* at ``follower_x`` driving on at
-    ``follower_v`` (a trajectory prediction of ``steps`` time steps); the goal box spans every lane."""
+    ``follower_v`` (a trajectory prediction of ``steps`` time steps); the goal box spans every lane.
+    ``wall_x``: a static wall across every lane there (the ego boxed in between it and the car)."""
     from commonroad.prediction.prediction import TrajectoryPrediction
     from commonroad.scenario.obstacle import DynamicObstacle
     from commonroad.scenario.trajectory import Trajectory
@@ -97,6 +98,12 @@ def follower_road(path: Path, length: float = 220.0, ego_x: float = 30.0, v0: fl
                                                 velocity=follower_v, yaw_rate=0.0, slip_angle=0.0,
                                                 acceleration=0.0),
                                    TrajectoryPrediction(Trajectory(1, states), shape)))
+    if wall_x is not None:
+        sc.add_objects(StaticObstacle(sc.generate_object_id(), ObstacleType.ROAD_BOUNDARY,
+                                      Rectangle(1.0, lanes * WIDTH),
+                                      InitialState(time_step=0, position=np.array([wall_x, ys[0] + lanes * WIDTH / 2]),
+                                                   orientation=0.0, velocity=0.0, yaw_rate=0.0, slip_angle=0.0,
+                                                   acceleration=0.0)))
     init = InitialState(time_step=0, position=np.array([ego_x, y]), orientation=0.0, velocity=v0, yaw_rate=0.0,
                         slip_angle=0.0, acceleration=0.0)
     gx0, gx1 = goal_x

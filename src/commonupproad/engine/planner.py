@@ -110,13 +110,26 @@ class SingleHorizonPlanner:
 
 
 def _single_explanation(syn) -> dict:
-    """Where every run of one horizon fails: the latest layer any run reaches safely."""
+    """Where every run of one horizon fails: the latest layer any run reaches safely, and the game's
+    counterexample (:mod:`.counterexample`): the time step by which every action sequence is defeated and the
+    obstacle, or the road edge, that defeats the longest-lasting ones."""
+    from .counterexample import counterexample
+
     graph = syn.graph
+    game = graph.game
     reached = max((t for t, layer in enumerate(graph.layers) if len(layer)), default=0)
-    return {"horizon": graph.game.horizon, "deepest_safe_layer": int(reached),
-            "time_step": int(graph.game.time_step(reached)),
-            "tried": [{"planner": "single", "horizon": graph.game.horizon,
-                       "actions": list(graph.game.action_names)}]}
+    cex = counterexample(graph)
+    n = len(game.action_names)
+    summary = (f"no safe plan from time step {game.time_step(0)} over the {game.horizon}-period horizon "
+               f"(periods of {game.period:g} s, {n} action{'s' if n != 1 else ''}; no other period or action set "
+               f"was tried)")
+    if cex is not None:
+        summary += f": {cex.summary}"
+    return {"horizon": game.horizon, "deepest_safe_layer": int(reached),
+            "time_step": int(game.time_step(reached)), "summary": summary,
+            "counterexample": cex.to_dict() if cex is not None else None, "period_s": float(game.period),
+            "other_periods_tried": False,
+            "tried": [{"planner": "single", "horizon": game.horizon, "actions": list(game.action_names)}]}
 
 
 class RecedingPlanner:

@@ -362,10 +362,12 @@ def _goal_off_road(task: PlanningTask) -> Optional[float]:
     return None if area.intersects(road) else float(area.distance(road))
 
 
-def _solve_stage(graph: GameGraph, failsafe: Optional[FailSafe], h: int, deadline: Optional[Deadline] = None):
+def _solve_stage(graph: GameGraph, failsafe: Optional[FailSafe], h: int, deadline: Optional[Deadline] = None,
+                 fail_safe_terminals: Optional[list] = None):
     """``control: A[ safe U (goal or fail-safe terminal) ]`` on a stage's graph (``failsafe`` None: any safe
     terminal).  Returns (satisfied, allowed actions per layer or None, terminals, fail-safe terminals).
-    ``deadline`` is consulted between blocks of terminal states and of every layer (TimeLimitReached)."""
+    ``deadline`` is consulted between blocks of terminal states and of every layer (TimeLimitReached).
+    ``fail_safe_terminals``: a list the terminal states' fail-safe mask (N_h,) bool is appended to."""
     if not (graph.complete and graph.root_safe):
         return False, None, 0, 0
     term = graph.layers[h]
@@ -377,6 +379,8 @@ def _solve_stage(graph: GameGraph, failsafe: Optional[FailSafe], h: int, deadlin
             stop_at_deadline(graph, deadline, "the fail-safe check of the terminal states", 0)
             if hi > lo:
                 fs[lo:hi] = failsafe.check_fixed(term[lo:hi], graph.game.time_step(h))
+    if fail_safe_terminals is not None:
+        fail_safe_terminals.append(fs)
     target = [g.copy() for g in graph.goal_safe]
     last_succ = graph.succ[h - 1]
     stored = last_succ >= 0
@@ -601,6 +605,7 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
             t_stage = time.perf_counter()
             level, ok = 0, False
             tried = []
+            losing = None  # (graph, its terminals' fail-safe mask) of the last stage game tried
             for level, extra in ((0, 0),) + tuple(ropts.escalation):  # richer stages while one has no strategy
                 stage_opts = _stage_options(options, task, float(states[-1][3]), ropts, level, route, states[-1])
                 if level > 0 and stage_opts is None:
@@ -615,9 +620,10 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
                 if stopped in ("interrupt", "time limit", "memory budget") or (
                         stopped == "state budget" and cap < ropts.max_states_per_stage):
                     break
+                masks: list = []
                 try:
                     ok, allowed, terms, fs_count = _solve_stage(graph, failsafe if ropts.failsafe else None, h,
-                                                                budget.until())
+                                                                budget.until(), masks)
                 except TimeLimitReached as stop:
                     ok, phase = False, stop.phase
                     break
@@ -625,6 +631,7 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
                               "steering_rates": sorted({float(r) for r, _ in game.options.inputs}),
                               "states": int(graph.stats.states), "terminals": int(terms),
                               "failsafe_terminals": int(fs_count), "strategy": bool(ok)})
+                losing = (graph, masks[0] if masks else None)
                 if ok or not graph.root_safe:
                     break
             stopped = graph.stats.stopped_by
@@ -720,7 +727,8 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
         pending = None
     explanation = {}
     if verdict == NO_SAFE_PLAN and ropts.failsafe:
-        explanation = _explain(failsafe, states[-1], ts, tried if "tried" in locals() else [], ropts, task.dt * k)
+        explanation = _explain(failsafe, states[-1], ts, tried if "tried" in locals() else [], ropts, task.dt * k,
+                               losing if "losing" in locals() else None)
         notes.append(explanation["summary"])
     n = min(len(steps), len(states), len(held))  # an interrupt may fall between the appends
     arr_steps = np.array(steps[:n], dtype=np.int64)
@@ -746,11 +754,46 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
 
 
 def _explain(failsafe: FailSafe, real: np.ndarray, ts: int, tried: list, ropts: RecedingOptions,
-             period: float) -> dict:
+             period: float, losing: Optional[tuple] = None) -> dict:
     """Why there is no safe plan from ``real`` at ``ts``: what defeats each fail-safe manoeuvre (the obstacle or
-    the road edge, and the time step), and which stage horizons and action sets were tried."""
+    the road edge, and the time step), which stage horizons and action sets were tried, and -- from ``losing``,
+    the last stage game tried and its terminals' fail-safe mask -- the game's counterexample: the time step by
+    which every action sequence of the stage is defeated and the obstacle that defeats the longest-lasting
+    ones (:mod:`.counterexample`)."""
+    from .counterexample import counterexample
+
+    defeated = _manoeuvre_defeats(failsafe, np.asarray(real, dtype=float), ts)
+    first = min((d for d in defeated if d["time_step"] is not None), key=lambda d: d["time_step"], default=None)
+    levels = sorted({t["horizon_periods"] for t in tried})
+    summary = (f"no safe plan from time step {ts}: no strategy of the stages tried (horizons "
+               f"{', '.join(str(h) for h in levels) or '-'} periods of {period:g} s -- no other period was tried; "
+               f"{len(tried)} action sets, up to {max((t['actions'] for t in tried), default=0)} actions) keeps the "
+               f"ego safe up to a fail-safe state, and every fail-safe manoeuvre from here is defeated")
+    if first is not None:
+        summary += f", first by {first['what'].replace('the ego ', '')} at time step {first['time_step']}"
+    cex = None
+    if losing is not None and losing[0].complete:
+        graph, mask = losing
+
+        def terminal_defeat(q: np.ndarray, t_step: int):
+            last = [d for d in _manoeuvre_defeats(failsafe, graph.game.ego_real(q)[0], t_step)
+                    if d["time_step"] is not None]
+            best = max(last, key=lambda d: d["time_step"], default=None)
+            return None if best is None else (int(best["time_step"]), best["what"])
+
+        cex = counterexample(graph, win_terminal=mask, goal_wins=True, terminal_defeat=terminal_defeat)
+        if cex is not None:
+            summary += (f"; the game's counterexample (the last stage game tried: {graph.game.horizon} periods, "
+                        f"{len(graph.game.action_names)} actions): {cex.summary}")
+    return {"time_step": int(ts), "summary": summary, "tried": tried, "manoeuvres": list(failsafe.manoeuvres),
+            "defeated_by": defeated, "rear_end": ropts.rear_end, "period_s": float(period),
+            "other_periods_tried": False, "counterexample": cex.to_dict() if cex is not None else None}
+
+
+def _manoeuvre_defeats(failsafe: FailSafe, real: np.ndarray, ts: int) -> list[dict]:
+    """What defeats each fail-safe manoeuvre from the real state ``real`` (5,) at ``ts``: per manoeuvre and
+    sample, its first violation (``FailSafe.first_violation``, between the samples too in continuous time)."""
     defeated = []
-    real = np.asarray(real, dtype=float)
     for name in failsafe.manoeuvres:
         _, samples, stop, friction = failsafe.rollout_kind(name, real[None, :], ts)
         for c in range(len(samples)):
@@ -768,13 +811,4 @@ def _explain(failsafe: FailSafe, real: np.ndarray, ts: int, tried: list, ropts: 
                                             name)[0]:
                 defeated.append({"manoeuvre": name, "time_step": None,
                                  "what": "beyond the predictions while still moving"})
-    first = min((d for d in defeated if d["time_step"] is not None), key=lambda d: d["time_step"], default=None)
-    levels = sorted({t["horizon_periods"] for t in tried})
-    summary = (f"no safe plan from time step {ts}: no strategy of the stages tried (horizons "
-               f"{', '.join(str(h) for h in levels) or '-'} periods of {period:g} s; "
-               f"{len(tried)} action sets, up to {max((t['actions'] for t in tried), default=0)} actions) keeps the "
-               f"ego safe up to a fail-safe state, and every fail-safe manoeuvre from here is defeated")
-    if first is not None:
-        summary += f", first by {first['what'].replace('the ego ', '')} at time step {first['time_step']}"
-    return {"time_step": int(ts), "summary": summary, "tried": tried, "manoeuvres": list(failsafe.manoeuvres),
-            "defeated_by": defeated, "rear_end": ropts.rear_end}
+    return defeated

@@ -43,6 +43,10 @@ class Transitions:
     goal: np.ndarray  # (N, A, M) the goal holds at some time step of the period
     goal_safe: np.ndarray  # (N, A, M) the goal holds at a time step with no unsafe one before it
     sub: Optional[np.ndarray] = None  # (N, A, M, k, D_ego) real ego states, when requested
+    #: (N, A, M) int: the first sub-step (0..k-1) of the period that is unsafe, k if none (when requested)
+    first_unsafe: Optional[np.ndarray] = None
+    #: (N, A, M) bool: the ego is off the road at that sub-step (when requested)
+    first_offroad: Optional[np.ndarray] = None
 
     @property
     def unsafe(self) -> np.ndarray:
@@ -141,8 +145,9 @@ class TimedGame:
         s = q[:, d::2].astype(float) / 100.0  # (N, n_opp)
         return [self.opponents.corners(s[:, o], o) for o in range(self.opponents.count)]
 
-    def successors(self, q: np.ndarray, t: int, keep_sub: bool = False) -> Transitions:
-        """All successors of the layer ``q`` (N, D) at game time ``t``."""
+    def successors(self, q: np.ndarray, t: int, keep_sub: bool = False, first_unsafe: bool = False) -> Transitions:
+        """All successors of the layer ``q`` (N, D) at game time ``t`` (``first_unsafe``: also where in the period
+        each transition first becomes unsafe)."""
         q = np.ascontiguousarray(np.atleast_2d(q), dtype=np.int64)
         n, d_ego = len(q), self.dynamics.dim
         a, m, k = self.n_actions, self.n_moves, self.k
@@ -156,6 +161,14 @@ class TimedGame:
         goal = np.zeros((n, a, m), dtype=bool)
         goal_safe = np.zeros((n, a, m), dtype=bool)
         unsafe_so_far = np.zeros((n, a, m), dtype=bool)
+        first = np.full((n, a, m), k, dtype=np.int64) if first_unsafe else None
+        first_off = np.zeros((n, a, m), dtype=bool) if first_unsafe else None
+
+        def mark(j, off_j, col_j):
+            new = (off_j | col_j) & (first == k)
+            first[new] = j
+            first_off[new] = off_j[new]
+
         reached = self.task.goal.reached_many
         goal_open = self._goal_open
         continuous = self.options.time == "continuous"
@@ -174,6 +187,8 @@ class TimedGame:
                 prev = cur
                 off_j = np.broadcast_to(off_j.reshape(n, a, 1), (n, a, m))
                 col_j = np.broadcast_to(col_j.reshape(n, a, 1), (n, a, m))
+                if first_unsafe:
+                    mark(j, off_j, col_j)
                 offroad |= off_j
                 collide |= col_j
                 unsafe_so_far |= off_j | col_j
@@ -188,6 +203,8 @@ class TimedGame:
                 opp = [np.repeat(self.opponents.corners(osub[:, :, j, o, 0], o)[:, None], a, axis=1)
                        for o in range(self.opponents.count)]  # each (N, A, M, 4, 2)
             off_j, col_j = self.predicates.unsafe_actions_moves(xj, yj, tj, ts, n, a, m, opp)
+            if first_unsafe:
+                mark(j, off_j, col_j)
             offroad |= off_j
             collide |= col_j
             unsafe_so_far |= off_j | col_j
@@ -200,7 +217,8 @@ class TimedGame:
         if self.opponents.count:
             nxt[..., d_ego:] = onxt[:, None, :, :]
         return Transitions(nxt, allowed, offroad, collide, goal, goal_safe,
-                           np.broadcast_to(sub[:, :, None], (n, a, m) + sub.shape[2:]) if keep_sub else None)
+                           np.broadcast_to(sub[:, :, None], (n, a, m) + sub.shape[2:]) if keep_sub else None,
+                           first, first_off)
 
     def successor_states(self, q: np.ndarray, t: int) -> tuple[np.ndarray, np.ndarray]:
         """Fixed-point successors (N, A, M, D) and guards (N, A) without predicates (periods of one step)."""

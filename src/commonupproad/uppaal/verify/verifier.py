@@ -205,9 +205,11 @@ class Verifier:
     def _answer_in_time(self, vq: VerifierQuery, text: str, t0: float, c0: float) -> QueryResult:
         q = vq.query
         if q.under is not None and q.under in self.unfinished:
-            return QueryResult(text, INCONCLUSIVE, 0.0, len(self.graph) if self.graph is not None else 0,
+            g = self.graph
+            why = f" ({g.stopped})" if g is not None and not g.complete and g.stopped else ""
+            return QueryResult(text, INCONCLUSIVE, 0.0, len(g) if g is not None else 0,
                                notes=(f"strategy {q.under} is unknown: the query that defines it was "
-                                      "inconclusive",))
+                                      f"inconclusive{why}",))
         if "simulate" in vq.compiled:
             return self._simulate(vq, text, t0, c0)
         fly = self._search(vq)

@@ -2,8 +2,9 @@
 
 One command, each figure from fresh processes, printed as one table at the end:
 * `commonupproad --help` and `--version` (wall seconds, best of 3);
-* `plan --demo` with a warm numba cache (after one priming run): wall and CPU seconds of each run, the median,
-  and the phase times of the last run's report.json;
+* `plan --demo` with a warm numba cache (after one priming run): wall and CPU seconds of each run, the minimum
+  (the figure least inflated by other work on a shared machine) and the median, and the phase times of the
+  fastest run's report.json;
 * `plan --demo` with an empty numba cache (NUMBA_CACHE_DIR pointing at a fresh directory): the first run of a
   fresh install, how much longer than the warm run it takes, and whether the "compiling kernels" line was shown;
 * the default `plan` (no options but --out) on the shared CommonRoad scenarios (`../shared/scenarios`, the
@@ -12,7 +13,8 @@ One command, each figure from fresh processes, printed as one table at the end:
 Usage: python benchmarks/plan_phases.py [--demo-name overtake] [--runs 3] [--no-cold] [--scenarios N|all|0]
                                         [--shared ../shared] [--timeout 300] [-- extra plan options]
 The load average is printed before and after: on a shared machine wall times are inflated; CPU seconds are
-the steadier figure.  Targets (quiet 2-core VM): --help/--version <= 0.5 s, warm demo <= 5 s, first run
+the steadier figure.  With PYTHONDONTWRITEBYTECODE set, Python would compile the package's sources in every
+run (an installed package has its bytecode cached), so the package is byte-compiled first (compileall).  Targets (quiet 2-core VM): --help/--version <= 0.5 s, warm demo <= 5 s, first run
 <= 20 s over the warm one, median default plan on the scenarios <= 5 s.
 """
 from __future__ import annotations
@@ -67,6 +69,13 @@ def main() -> None:
     cli = [sys.executable, "-m", "commonupproad.cli"]
     rows: list[tuple[str, str, str]] = []  # (what, figure, note)
     print(_load(), flush=True)
+    if os.environ.get("PYTHONDONTWRITEBYTECODE"):
+        import commonupproad
+        import compileall
+
+        compileall.compile_dir(str(Path(commonupproad.__file__).parent), quiet=1)
+        print("PYTHONDONTWRITEBYTECODE is set: byte-compiled the package first, as an installation would be",
+              flush=True)
     for flag in ("--help", "--version"):
         walls = [_run(cli + [flag])[0] for _ in range(3)]
         rows.append((f"{flag}", f"{min(walls):.2f} s", "best of 3 (target <= 0.5 s)"))
@@ -81,15 +90,18 @@ def main() -> None:
             return wall, cpu, report, proc.stderr
 
         plan("prime")  # fills the numba cache
-        walls = []
+        walls, best = [], None
         for i in range(a.runs):
             wall, cpu, report, _ = plan(f"warm{i}")
             walls.append(wall)
             phases = "  ".join(f"{k} {v:.2f}" for k, v in report["seconds"].items() if k not in ("times",))
-            print(f"warm plan  {wall:6.2f} s wall  {cpu:6.2f} s CPU   phases (s): {phases}", flush=True)
-        warm = statistics.median(walls)
+            if best is None or wall < best[0]:
+                best = (wall, cpu, phases)
+            print(f"warm plan  {wall:6.2f} s wall  {cpu:6.2f} s CPU   phases (s): {phases}   {_load()}", flush=True)
+        warm = min(walls)
         rows.append((f"warm plan --demo ({a.demo_name})", f"{warm:.2f} s",
-                     f"median of {a.runs}; last run's phases: {phases} (target <= 5 s)"))
+                     f"minimum of {a.runs} (median {statistics.median(walls):.2f} s); the fastest run: {best[1]:.2f} s "
+                     f"CPU, phases {best[2]} (target <= 5 s)"))
         if not a.no_cold:
             env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache"))
             wall, cpu, report, err = plan("cold", env)

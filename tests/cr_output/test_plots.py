@@ -171,3 +171,26 @@ def test_fan_gif_is_written_only_when_asked_for(demo_dir, tmp_path):
                      planner="single", fan=True)
     with Image.open(asked.outputs["fan"]) as im:
         assert im.n_frames > 1
+
+
+def test_the_road_is_drawn_from_the_lanelets(demo_dir):
+    import shapely
+
+    from commonupproad.commonroad.scene import goal_outlines, road_bounds, road_outlines
+
+    for path in demo_dir.values():
+        scenario, problems = read_scenario(path)
+        network = scenario.lanelet_network
+        outlines = road_outlines(network)
+        assert len(outlines) == len(network.lanelets)
+        for outline, lanelet in zip(outlines, network.lanelets):  # shapely judges: the lanelet's own polygon
+            assert shapely.Polygon(outline).symmetric_difference(lanelet.polygon.shapely_object).area < 1e-6
+        bounds = road_bounds(network)
+        drawn = [b for style, lines in bounds.items() for b in lines]
+        every = [np.asarray(getattr(l, f"{s}_vertices"))[:, :2] for l in network.lanelets for s in ("left", "right")]
+        for b in every:  # every bound is drawn (or named as unmarked) exactly once, whichever way it runs
+            same = [d for d in drawn if d.shape == b.shape and (np.allclose(d, b, atol=0.01)
+                                                                 or np.allclose(d[::-1], b, atol=0.01))]
+            assert len(same) == 1
+        goals = goal_outlines(problems, network)
+        assert goals and all(len(g) >= 3 for g in goals)

@@ -1,7 +1,7 @@
 """GIF animation of a scenario with the planned ego (:class:`commonupproad.commonroad.scene.Scene` frames).
 
-The road is drawn once by commonroad-io's MPRenderer; per frame only the
-vehicles move. The frame holds the ego's and every obstacle's path, has metre
+The road is drawn once (:func:`commonupproad.commonroad.scene.draw_road`); per
+frame only the vehicles move. The frame holds the ego's and every obstacle's path, has metre
 axes and a legend. GIFs are written with Pillow (no ffmpeg); MP4 needs an
 encoder (:func:`commonupproad.commonroad.plots.write_mp4`).
 """

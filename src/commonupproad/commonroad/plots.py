@@ -1,7 +1,7 @@
 """Static figures of a plan: overview, speed/steering profile, strategy heatmap; optional MP4.
 
-All figures use matplotlib's Agg backend and draw the road with commonroad-io's
-MPRenderer through :class:`commonupproad.commonroad.scene.Scene` (metre axes
+All figures use matplotlib's Agg backend and draw the road in commonroad-io's
+MPRenderer colours through :class:`commonupproad.commonroad.scene.Scene` (metre axes
 fitted to what is drawn, a legend under the map).  MP4 needs an
 encoder (``imageio-ffmpeg`` or an ``ffmpeg`` executable); without one
 :func:`write_mp4` returns ``None`` instead of failing.

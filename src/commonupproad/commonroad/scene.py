@@ -1,11 +1,11 @@
 """A scenario drawn once and re-drawn cheaply per time step: the frames of ``plan.gif`` and ``fan.gif``.
 
-:class:`Scene` draws the road and the planning problem with commonroad-io's
-MPRenderer once, then keeps one matplotlib patch per obstacle (and per ego or
+:class:`Scene` draws the road and the planning problem once (:func:`draw_road`,
+in commonroad-io's MPRenderer colours), then keeps one matplotlib patch per obstacle (and per ego or
 ghost vehicle) whose vertices it moves to each time step. The static picture
 is cached as a bitmap and only the moving patches are drawn per frame
 (matplotlib blitting), so a frame costs a few milliseconds instead of a full
-MPRenderer set-up and render.
+redraw.
 
 The frame is fitted to everything that moves in it (the ego's path and every
 obstacle's predicted path over the shown time steps), the axes are in metres
@@ -22,7 +22,7 @@ matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
+from matplotlib.patches import Circle, Patch  # noqa: E402
 from matplotlib.patches import Polygon as MplPolygon  # noqa: E402
 
 EGO_COLOR = "#7b2cbf"
@@ -124,17 +124,95 @@ def legend_below(fig, handles, ncol: int = 3, fontsize: int = 6):
                       fontsize=fontsize, frameon=False, handlelength=2.2, columnspacing=1.2)
 
 
-def draw_road(ax, scenario, problems, limits, time_step: int = 0) -> None:
-    """The lanelet network and the planning problems (goal regions, initial states) by MPRenderer."""
-    from commonroad.visualization.mp_renderer import MPRenderer
+ROAD_COLOR = "#c7c7c7"  # MPRenderer's lanelet fill
+BOUND_COLOR = "#555555"  # MPRenderer's lanelet bounds
+START_COLOR = "g"  # MPRenderer's initial state
+#: line styles of commonroad-io's LineMarking values (by name); a marking not named here is drawn solid
+_MARKING_STYLE = {"DASHED": "--", "BROAD_DASHED": "--", "NO_MARKING": None}
 
-    rnd = MPRenderer(ax=ax, plot_limits=limits)
-    rnd.draw_params.axis_visible = True
-    rnd.draw_params.time_begin = int(time_step)
-    scenario.lanelet_network.draw(rnd)
+
+def lanelet_outline(lanelet) -> np.ndarray:
+    """The lanelet as a closed outline (left bound, then the right bound backwards), (K, 2)."""
+    return np.concatenate([np.asarray(lanelet.left_vertices, float)[:, :2],
+                           np.asarray(lanelet.right_vertices, float)[::-1, :2]])
+
+
+def road_outlines(lanelet_network) -> list[np.ndarray]:
+    """Every lanelet's outline (:func:`lanelet_outline`)."""
+    return [lanelet_outline(lanelet) for lanelet in lanelet_network.lanelets]
+
+
+def road_bounds(lanelet_network) -> dict[Optional[str], list[np.ndarray]]:
+    """The lanelets' bounds grouped by line style (``-``, ``--``; ``None``: no marking, not drawn); a bound two
+    lanelets share is drawn once, in the style of a marking rather than of none."""
+    seen: dict[bytes, Optional[str]] = {}
+    lines: dict[bytes, np.ndarray] = {}
+    for lanelet in lanelet_network.lanelets:
+        for side in ("left", "right"):
+            xy = np.asarray(getattr(lanelet, f"{side}_vertices"), float)[:, :2]
+            marking = getattr(lanelet, f"line_marking_{side}_vertices", None)
+            style = _MARKING_STYLE.get(getattr(marking, "name", ""), "-")
+            key = np.round(xy if tuple(xy[0]) <= tuple(xy[-1]) else xy[::-1], 2).tobytes()
+            if key not in seen or seen[key] is None:
+                seen[key], lines[key] = style, xy
+    grouped: dict[Optional[str], list[np.ndarray]] = {}
+    for key, style in seen.items():
+        grouped.setdefault(style, []).append(lines[key])
+    return grouped
+
+
+def goal_outlines(problems, lanelet_network) -> list[np.ndarray]:
+    """The goal regions of every planning problem: their position shapes, or the goal lanelets' outlines."""
+    out: list[np.ndarray] = []
+    if problems is None:
+        return out
+    for problem in problems.planning_problem_dict.values():
+        goal = problem.goal
+        for i, state in enumerate(goal.state_list):
+            polys = shape_polygons(getattr(state, "position", None))
+            if not polys and goal.lanelets_of_goal_position:
+                for lid in goal.lanelets_of_goal_position.get(i, []):
+                    lanelet = lanelet_network.find_lanelet_by_id(lid)
+                    if lanelet is not None:
+                        polys.append(lanelet_outline(lanelet))
+            out += polys
+    return out
+
+
+def draw_road(ax, scenario, problems, limits, time_step: int = 0) -> None:
+    """The lanelet network (filled lanelets, their bounds by line marking), the goal regions and the initial
+    states (a green arrow in the driving direction), in MPRenderer's colours: drawn with matplotlib
+    collections directly (commonroad-io's renderer costs about half a second of imports and a set-up per
+    picture)."""
+    from matplotlib.collections import LineCollection, PolyCollection
+
+    network = scenario.lanelet_network
+    ax.add_collection(PolyCollection(road_outlines(network), closed=True, facecolors=ROAD_COLOR,
+                                     edgecolors=ROAD_COLOR, linewidths=0.3, zorder=9))
+    for style, lines in road_bounds(network).items():
+        if style is not None:
+            ax.add_collection(LineCollection(lines, colors=BOUND_COLOR, linewidths=1.5 if style == "-" else 1.0,
+                                             linestyles="solid" if style == "-" else (0, (6, 6)), zorder=10))
+    goals = goal_outlines(problems, network)
+    if goals:
+        ax.add_collection(PolyCollection(goals, closed=True, facecolors=GOAL_COLOR, edgecolors=GOAL_EDGE,
+                                         linewidths=0.5, zorder=15))
     if problems is not None:
-        problems.draw(rnd)
-    rnd.render()
+        for problem in problems.planning_problem_dict.values():
+            start = problem.initial_state
+            x, y = np.asarray(start.position, float)[:2]
+            theta = float(getattr(start, "orientation", 0.0) or 0.0)
+            v = float(getattr(start, "velocity", 0.0) or 0.0)
+            length = max(2.0, 0.5 * abs(v))
+            ax.add_patch(Circle((x, y), 1.0, facecolor=START_COLOR, edgecolor="none", zorder=11))
+            ax.arrow(x, y, length * np.cos(theta), length * np.sin(theta), width=0.5, head_width=1.6,
+                     head_length=1.4, length_includes_head=True, facecolor=START_COLOR, edgecolor=START_COLOR,
+                     zorder=11)
+    if limits is not None:
+        ax.set_xlim(limits[0], limits[1])
+        ax.set_ylim(limits[2], limits[3])
+    else:
+        ax.autoscale_view()
 
 
 def metre_axes(ax, limits, fontsize: int = 7) -> None:

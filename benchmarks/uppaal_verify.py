@@ -10,8 +10,9 @@ the load of this machine with the figures (`uptime`).
 
 The model's stateless functions run as numba kernels once their generated Python has cost a CPU
 budget (``commonupproad.uppaal.evaluate.native``); the kernels' machine code is cached on disk, so a
-model's first run on a machine ("cold") pays numba's compilation and later runs ("warm") only load it.
-The build line says which it was; ``--no-native`` runs the generated Python only.
+model's first run on a machine ("cold") pays numba's compilation and later runs ("warm") load it
+while the network is built.  The build line says which kernels were warm and which ran;
+``--no-native`` runs the generated Python only.
 """
 from __future__ import annotations
 
@@ -53,8 +54,7 @@ def main() -> None:
         build = time.process_time() - c0
         k = v.net.kernels
         kernels = "no kernels" if k is None or not k.wrappers else (
-            f"kernels {','.join(sorted(k.wrappers))}: " + ("machine code cached (warm)" if k.cached else
-                                                           "compiled on demand (cold)"))
+            f"kernels {','.join(sorted(k.wrappers))}; machine code cached (warm): {','.join(k.cached) or 'none'}")
         results = v.run(qs)
         for r, vq, uf in zip(results, qs, run.formulas):
             cpu = v.cpu.get(vq.index, r.time_s)

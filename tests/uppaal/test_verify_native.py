@@ -204,3 +204,23 @@ def test_paper_ramp_verdicts_and_states_with_and_without_kernels():
     qs = read_queries(PAPER / "query_exp1.q")[:2]
     nat = Verifier(path, network=build_network(path, native_budget=0)).run(qs)
     assert [(r.verdict, r.states) for r in nat] == [(r.verdict, r.states) for r in ref]
+
+
+def test_cached_machine_code_is_loaded_at_build_and_used_at_once():
+    from commonupproad.uppaal.evaluate.native import cache_dir
+
+    if cache_dir() is None:
+        pytest.skip("no writable kernel cache directory")
+    xml = _model()
+    explore(build_network(xml, native_budget=0), Limits(max_states=30))  # compiles (or loads) every entry
+    net = build_network(xml)
+    assert net.kernels.cached == ["f_inside", "f_near", "f_score"]
+    assert all(w.mode[0] == 1 for w in net.kernels.wrappers.values())
+    assert net.kernels.path is not None and Path(net.kernels.path).is_file()
+
+
+def test_without_a_cache_directory_kernels_wait_for_their_budget(monkeypatch):
+    monkeypatch.setenv("COMMONUPPROAD_KERNEL_CACHE", "")
+    net = build_network(_model())
+    assert net.kernels.path is None and net.kernels.cached == []
+    assert all(w.mode[0] == 0 for w in net.kernels.wrappers.values())

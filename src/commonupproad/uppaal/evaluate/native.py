@@ -22,7 +22,7 @@ random arguments.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional
 
 from ..lang.ast import Expr
@@ -639,14 +639,13 @@ class NativeFunctions:
     kernels: dict  # python name -> numba dispatcher
     wrappers: dict  # python name -> Python wrapper (same calling convention as the reference)
     path: Optional[str] = None  # the kernel module's file (None: compiled in memory, not cached)
-    cached: bool = False  # machine code for this module was already on disk
+    cached: list = field(default_factory=list)  # entries whose machine code was on disk (loaded at once)
 
 
 #: CPU seconds a function's reference code may take before its kernel is compiled (numba needs a few
 #: seconds per model; a query answered sooner never pays for it).  Where this machine already holds
-#: the kernels' machine code, the smaller ``WARM_BUDGET`` applies (loading it takes a few tenths of a second).
+#: the kernels' machine code, it is loaded while the network is built and used from the first call.
 COLD_BUDGET = 1.0
-WARM_BUDGET = 0.25
 
 
 def cache_dir() -> Optional[str]:
@@ -685,7 +684,8 @@ def _module_source(kernels: "KernelModule", sources: dict, native: set) -> str:
 
 
 def _load_module(text: str) -> tuple:
-    """(namespace of the kernel module, its file or None, whether its machine code was on disk).
+    """(namespace of the kernel module, its file or None, the names of its functions whose machine
+    code is on disk).
     The module is a file named by the hash of its text, so numba's cache beside it is reused by every
     later build of the same model; without a usable cache directory it is executed in memory."""
     import hashlib
@@ -700,7 +700,7 @@ def _load_module(text: str) -> tuple:
         ns: dict = {}
         text_nc = text.replace("njit(cache=True)", "njit(cache=False)")
         exec(compile(text_nc, "<uppaal kernels>", "exec"), ns)
-        return ns, None, False
+        return ns, None, set()
     key = hashlib.sha256((numba.__version__ + "\n" + text).encode()).hexdigest()[:24]
     name = f"uppaal_kernels_{key}"
     path = os.path.join(d, name + ".py")
@@ -724,7 +724,8 @@ def _load_module(text: str) -> tuple:
     import glob
 
     index = glob.glob(os.path.join(d, "__pycache__", glob.escape(name) + ".*.nbi"))
-    return vars(mod), path, bool(index)
+    cached = {os.path.basename(f)[len(name) + 1:].rsplit("-", 1)[0] for f in index}
+    return vars(mod), path, cached
 
 
 def compile_native(module: ModuleCompiler, funcs: dict, entries: list,
@@ -732,8 +733,8 @@ def compile_native(module: ModuleCompiler, funcs: dict, entries: list,
     """Kernels for the stateless functions ``funcs`` (python name -> Sym); wrappers for ``entries``
     (python names called from Python code).  The namespace is left unchanged: install the wrappers
     where the reference functions were.  ``budget``: CPU seconds of reference code before a wrapper
-    turns to its kernel (default :data:`COLD_BUDGET`, or :data:`WARM_BUDGET` where the machine code
-    is cached; 0 turns at once)."""
+    turns to its kernel (0: at once).  Default: :data:`COLD_BUDGET`, or, for an entry whose machine
+    code is cached, 0 with the kernel loaded now."""
     import os
     import time
 
@@ -760,17 +761,20 @@ def compile_native(module: ModuleCompiler, funcs: dict, entries: list,
     wanted = [py for py in entries if py in native]
     if not wanted:
         return NativeFunctions([], refused, {}, {})
-    ns, path, cached = _load_module(_module_source(kernels, sources, native))
-    if budget is None:
-        budget = WARM_BUDGET if cached else COLD_BUDGET
+    ns, path, on_disk = _load_module(_module_source(kernels, sources, native))
     dispatchers = {py: ns[py] for py in sorted(native)}
-    shared_budget = [float(budget)]
     wrappers = {}
+    preload = []
     for py in wanted:
         s = funcs[py]
-        mode = [1 if budget <= 0 else 0]
+        b = budget
+        if b is None:
+            b = 0.0 if py in on_disk else COLD_BUDGET
+            if py in on_disk:
+                preload.append(py)
+        mode = [1 if b <= 0 else 0]
         wns = {"_np": np, "_i64": np.int64, "_f64": np.float64, "_kernel": dispatchers[py], "_ref": module.ns[py],
-               "_mode": mode, "_spent": [0.0], "_budget": shared_budget, "_clock": time.process_time,
+               "_mode": mode, "_spent": [0.0], "_budget": [float(b)], "_clock": time.process_time,
                "_CompileError": numba.core.errors.NumbaError,
                "_flat": _flat_list, "_unflat": unflatten_value, "_TR": s.t}
         for k, (_, pt, _) in enumerate(s.params):
@@ -781,7 +785,23 @@ def compile_native(module: ModuleCompiler, funcs: dict, entries: list,
         w.kernel = dispatchers[py]
         w.mode = mode
         wrappers[py] = w
-    return NativeFunctions(sorted(native), refused, dispatchers, wrappers, path, cached)
+    for py in preload:
+        _load_kernel(wrappers[py], funcs[py].params)
+    return NativeFunctions(sorted(native), refused, dispatchers, wrappers, path, sorted(preload))
+
+
+def _load_kernel(w, params) -> None:
+    """Call a wrapper once on default arguments, so that numba loads the kernel's cached machine code
+    while the network is built (a stateless function: the call has no effect; whatever it returns or
+    raises is dropped)."""
+    args: list = []
+    for _, pt, ref in params:
+        v = default_value(pt)
+        args += [[v], 0] if ref and pt.scalar else [v]
+    try:
+        w(*args)
+    except Exception:
+        pass
 
 
 def _flat_list(t: VT, v) -> list:

@@ -337,6 +337,7 @@ def test_plan_demo_gif(planned):
         assert gif.n_frames > 10
 
 
+@pytest.mark.slow
 def test_plan_tjunction_without_gif(tmp_path):
     out = tmp_path / "out"
     t0 = time.perf_counter()

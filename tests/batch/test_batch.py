@@ -235,6 +235,22 @@ def test_batch_on_a_dask_scheduler_address(scenarios, tmp_path):
     assert len(rows) == 2 and all(row["status"] == "ok" for row in rows)
 
 
+def _batch_in_process(args: list[str]) -> subprocess.CompletedProcess:
+    """``commonupproad ARGS`` through the console entry point in this process."""
+    import contextlib
+    import io
+
+    from commonupproad.cli import main
+
+    out, err, code = io.StringIO(), io.StringIO(), 0
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            main(list(args))
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
+
+
 def test_interrupted_batch_resumes_with_only_the_missing_tasks(scenarios, tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "commonupproad.cli", "batch", str(scenarios), "--out", str(out), "--preset", "unicycle",
@@ -252,9 +268,9 @@ def test_interrupted_batch_resumes_with_only_the_missing_tasks(scenarios, tmp_pa
     assert "interrupted" in stdout and "--resume" in stdout and "Traceback" not in stderr
     assert 1 <= len(first) < 4
     assert not list((out / "plans").glob(".*.tmp"))
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    again = _batch_in_process(cmd[3:])  # the command's refusal, without another interpreter start
     assert again.returncode == 2 and "--resume" in again.stderr  # a used --out is never overwritten
-    resumed = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300)
+    resumed = _batch_in_process(cmd[3:] + ["--resume"])
     assert resumed.returncode == 0, resumed.stderr
     assert f"{4 - len(first)} ran, {len(first)} already done" in resumed.stdout
     after = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in results.glob("*.json")}

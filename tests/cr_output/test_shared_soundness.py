@@ -2,6 +2,7 @@
 has no collision and no road-boundary violation (the checker's obb_rectangles boundary: its triangulation
 did not finish within minutes on ZAM_Tutorial), is kinematically feasible, and where it reaches the goal
 passes every check."""
+import functools
 from pathlib import Path
 
 import pytest
@@ -16,14 +17,20 @@ SHARED = Path(__file__).resolve().parents[2].parent / "shared"
 PAPER = sorted((SHARED / "scenarios/paper").glob("*.xml")) if SHARED.exists() else []
 
 
+@functools.lru_cache(maxsize=None)
+def planned(path: Path):
+    """(task, game, plan) of the default preset on ``path``, synthesised once per test run."""
+    task = load_task(path)
+    game = GameModel.from_task(task, "default")
+    return task, game, synthesize(game, Limits(max_states=2_000_000, time_limit=60))
+
+
 @pytest.mark.skipif(not PAPER, reason="../shared is absent")
 @pytest.mark.parametrize("path", PAPER, ids=[p.stem for p in PAPER])
 def test_safe_plans_pass_the_drivability_checker(path):
     from commonupproad.commonroad.validation import PASS, validate
 
-    task = load_task(path)
-    game = GameModel.from_task(task, "default")
-    plan = synthesize(game, Limits(max_states=2_000_000, time_limit=60))
+    task, game, plan = planned(path)
     if plan.run is None:
         pytest.skip(f"no safe plan: {plan.verdict}")
     traj = run_to_trajectory(game, plan.run)
@@ -50,6 +57,5 @@ def test_safe_plans_pass_the_drivability_checker(path):
 def test_at_least_most_paper_files_have_safe_plans():
     if not PAPER:
         pytest.skip("../shared is absent")
-    safe = sum(synthesize(GameModel.from_task(load_task(p), "default"),
-                          Limits(max_states=2_000_000)).run is not None for p in PAPER)
+    safe = sum(planned(p)[2].run is not None for p in PAPER)
     assert safe >= 7  # measured: 8 of 10 (ZAM_Ramp starts off the road, ZAM_Over cannot swerve)

@@ -37,7 +37,13 @@ def test_default_plan_with_a_vehicle_from_behind_passes_the_checker(tmp_path):
     independent_check(task, plan.trajectory(task))
     assert _checker(path, task, plan)
 
-    assumed = plan_receding(task, route=route, ropts=RecedingOptions(rear_end="follower"))
+
+@pytest.mark.slow
+def test_the_follower_assumption_is_named_in_its_verdict(tmp_path):
+    """The Python API's side of the follower option (the command's side runs in the default tests)."""
+    path = follower_road(tmp_path / "follower.xml")
+    task = load_task(path)
+    assumed = plan_receding(task, route=route_for_file(path, task=task), ropts=RecedingOptions(rear_end="follower"))
     assert assumed.verdict == Verdict.SAFE_UNDER_ASSUMPTION and not assumed.safe and assumed.has_trajectory
     assert assumed.assumption == FOLLOWER_ASSUMPTION and assumed.goal_time_step is not None
     assert any("follower assumption" in n for n in assumed.notes)

@@ -81,7 +81,7 @@ def test_options_are_validated():
         RecedingOptions(brake=-1.0).validate()
 
 
-@pytest.mark.parametrize("name", ["DEU_Test-1_1_T-1", "RUS_Bicycle-1_1_T-1"])
+@pytest.mark.parametrize("name", ["DEU_Test-1_1_T-1", pytest.param("RUS_Bicycle-1_1_T-1", marks=pytest.mark.slow)])
 def test_shared_scenarios_smoke(shared_dir, name):
     path = shared_dir / "scenarios" / "dev" / f"{name}.xml"
     task = load_task(path)

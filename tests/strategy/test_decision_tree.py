@@ -24,7 +24,11 @@ from commonupproad.strategy import export as export_module
 N_SAMPLES = 10_000
 
 
-@pytest.fixture(scope="module", params=SHARED_NAMES)
+#: cartpole (390 kB, the largest shared strategy) is converted in the slow tests; the default run converts the others
+CONVERTED = [pytest.param(n, marks=pytest.mark.slow) if n == "cartpole" else n for n in SHARED_NAMES]
+
+
+@pytest.fixture(scope="module", params=CONVERTED)
 def converted(request, shared_dir):
     """(doc, qt, raw, minimised, compacted, samples) for one shared file."""
     path = shared_strategy(shared_dir, request.param)

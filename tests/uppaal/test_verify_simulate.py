@@ -163,3 +163,27 @@ def test_cli_refusals_are_one_line(tmp_path, query, word):
     r = run_cli(str(m), "-q", query)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and word in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_a_hybrid_clock_is_integrated_along_the_runs():
+    # c grows at rate 2 in A and 5 in B; the move B -> A adds 1 (test_verify's minE model)
+    a = template("P", [("a", "A", "c' == 2"), ("b", "B", "c' == 5 &amp;&amp; x &lt;= 1")],
+                 [("a", "b", {"assignment": "x = 0"}, True),
+                  ("b", "a", {"guard": "x &gt;= 1", "assignment": "c = c + 1"}, False)], "a", decl="clock x;")
+    xml = nta("hybrid clock c; clock t;", a, "system P;")
+    r = _simulate(xml, "simulate [<=8; 30] {c, P.B}")
+    assert r.verdict == "satisfied", r.notes
+    for pc, pb in zip(*r.trace["runs"]):
+        want, returns = 0.0, 0
+        for t in range(9):
+            if t:
+                want += 5 if _after(pb, t - 1) else 2  # the rate of the unit's start
+            assert _before(pc, t) == pytest.approx(want + returns)
+            if _before(pb, t) and not _after(pb, t):  # B -> A at t adds 1
+                returns += 1
+            elif _before(pb, t) and _after(pb, t) and _before(pc, t) != _after(pc, t):  # B -> A -> B at t
+                returns += 1
+            assert _after(pc, t) == pytest.approx(want + returns)
+    two = nta("hybrid clock c, d;", template("P", [("a", "A", "c' == 1 &amp;&amp; d' == 2")], [], "a"), "system P;")
+    r = _simulate(two, "simulate [<=3; 1] {c, d}")
+    assert r.verdict == "unsupported" and "one hybrid clock" in r.notes[0]

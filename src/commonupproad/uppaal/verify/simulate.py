@@ -13,8 +13,10 @@ digitisation's ceiling is raised), so clock values are exact at integer times.
 Each expression's trace is a step function written as verifyta writes it: ``(time, value)`` points where it
 changes, a point before and after a discrete jump, and the run's last time.  Values are taken at integer
 times: a value that changes during a delay (a clock, or a comparison with a clock) is sampled at each
-time unit.  ``hybrid clock``s are abstracted away in this network (as in symbolic queries) and cannot be
-simulated here.
+time unit.  One ``hybrid clock`` per query may be simulated: it is not part of the state, so it is
+integrated along the run as ``minE``/``maxE`` integrate their cost (``Network.cost``): its rate ``x' == e``
+in the current locations (1 where none is given) over each delay of one unit, evaluated at the unit's
+start, plus what the edges add to it or set it to; it starts at 0.
 
 ``simulate ... under S`` runs on the explored graph instead (:func:`simulate_graph`): the strategy limits
 the controller's moves (its edges and waiting), the environment keeps all of its own.
@@ -83,21 +85,25 @@ class _Trace:
         return tuple(self.pts)
 
 
-def simulate_network(net, fns, bound: int, runs: int, seed: int = 0, deadline=None) -> list:
-    """``runs`` random runs of ``net`` up to time ``bound`` with the values of ``fns`` (functions of the state
-    tuple) along them."""
+def simulate_network(net, fns, bound: int, runs: int, seed: int = 0, deadline=None, cost=None) -> list:
+    """``runs`` random runs of ``net`` up to time ``bound`` with the values of ``fns`` along them: functions
+    of the state tuple, or ``None`` for the hybrid clock ``cost`` (``(python name, rate functions per
+    (process, location))``, as ``Network.cost``), integrated along the run."""
     rng = random.Random(seed)
-    saved = net.clock_bound
+    saved, saved_cost = net.clock_bound, net.cost
     if bound > saved:
         net.set_clock_bound(bound)
+    if cost is not None:
+        net.cost = cost
     ticker = Ticker(deadline, "simulating the network")
 
     def moves(state):
-        return [(nxt, move is None) for nxt, _, move, _ in net.successors(state)]
+        return [(nxt, move is None, cst) for nxt, _, move, cst in net.successors(state)]
 
     try:
         return [_run(net.initial, moves, lambda s: s, fns, bound, rng, ticker) for _ in range(runs)]
     finally:
+        net.cost = saved_cost
         if net.clock_bound != saved:
             net.set_clock_bound(saved)
 
@@ -109,56 +115,71 @@ def simulate_graph(graph, strategy: dict, fns, bound: int, runs: int, seed: int 
     counted up to its ceiling."""
     rng = random.Random(seed)
     ticker = Ticker(deadline, "simulating the network under a strategy")
-    succ, delay, states = graph.succ, graph.delay, graph.states
+    succ, delay, states, costs = graph.succ, graph.delay, graph.states, graph.costs
 
     def moves(i):
         allowed = strategy.get(i, ())
-        return [(j, k == delay[i]) for k, (j, c) in enumerate(succ[i]) if not c or k in allowed]
+        return [(j, k == delay[i], costs[i][k] if costs is not None else None)
+                for k, (j, c) in enumerate(succ[i]) if not c or k in allowed]
 
     return [_run(0, moves, states.__getitem__, fns, bound, rng, ticker) for _ in range(runs)]
 
 
-def _values(fns, state) -> list:
-    return [_value(f(state)) for f in fns]
+def _values(fns, state, hybrid: float) -> list:
+    return [_value(hybrid if f is None else f(state)) for f in fns]
+
+
+def _integrate(hybrid: float, cst) -> float:
+    """The hybrid clock after one successor: ('d', rate) a delay of one unit, ('+', c) / ('=', c) an edge."""
+    if cst is None:
+        return hybrid
+    kind, c = cst
+    if kind == "d" or kind == "+":
+        return hybrid + c
+    if kind == "=":
+        return c
+    return float("nan")
 
 
 def _run(start, moves_of, state_of, fns, bound: int, rng: random.Random, ticker: Ticker) -> SimulationRun:
-    """One run from ``start``: ``moves_of(key)`` lists ``(next key, is a delay of one unit)``, ``state_of(key)``
-    is the state tuple the expressions read."""
+    """One run from ``start``: ``moves_of(key)`` lists ``(next key, is a delay of one unit, cost effect)``,
+    ``state_of(key)`` is the state tuple the expressions read."""
     key = start
     t = 0
-    values = _values(fns, state_of(key))
+    hybrid = 0.0
+    values = _values(fns, state_of(key), hybrid)
     traces = [_Trace(v) for v in values]
     moves = 0
     succ = moves_of(key)
     while True:
         ticker.tick()
-        # the delays allowed up to the bound: chain[d] = (key, moves) after d units
-        chain = [(key, succ)]
+        # the delays allowed up to the bound: chain[d] = (key, moves, hybrid clock) after d units
+        chain = [(key, succ, hybrid)]
         while t + len(chain) - 1 < bound:
             ticker.tick()
-            delay = next((k for k, is_delay in chain[-1][1] if is_delay), None)
+            delay = next((m for m in chain[-1][1] if m[1]), None)
             if delay is None:
                 break
-            chain.append((delay, moves_of(delay)))
+            chain.append((delay[0], moves_of(delay[0]), _integrate(chain[-1][2], delay[2])))
         dmax = len(chain) - 1
         d = rng.randint(0, dmax) if dmax else 0
         for k in range(1, d + 1):
-            vals = _values(fns, state_of(chain[k][0]))
+            vals = _values(fns, state_of(chain[k][0]), chain[k][2])
             for tr, v in zip(traces, vals):
                 tr.see(t + k, v)
             values = vals
-        key, succ = chain[d]
+        key, succ, hybrid = chain[d]
         t += d
-        edges = [k for k, is_delay in succ if not is_delay]
+        edges = [m for m in succ if not m[1]]
         if not edges:
             if dmax == 0:  # nothing can happen any more (or the bound is reached)
                 return SimulationRun(tuple(tr.close(t) for tr in traces), t,
                                      "bound" if t >= bound else "deadlock", moves)
             continue
-        key = rng.choice(edges)
+        key, _, cst = rng.choice(edges)
+        hybrid = _integrate(hybrid, cst)
         moves += 1
-        vals = _values(fns, state_of(key))
+        vals = _values(fns, state_of(key), hybrid)
         for tr, old, new in zip(traces, values, vals):
             tr.jump(t, old, new)
         values = vals

@@ -242,10 +242,11 @@ class Verifier:
         bound, runs, fns, texts = vq.compiled["simulate"]
         net = self.net
         for fn in fns:
-            fn.__globals__["_dead"] = lambda s, _net=net: not _net.successors(s)
+            if fn is not None:
+                fn.__globals__["_dead"] = lambda s, _net=net: not _net.successors(s)
         under = vq.query.under
         if under is None:
-            rs = simulate_network(net, fns, bound, runs, self.seed, self.deadline)
+            rs = simulate_network(net, fns, bound, runs, self.seed, self.deadline, vq.compiled.get("cost"))
         else:
             from .simulate import simulate_graph
 
@@ -352,8 +353,28 @@ def _compile_simulate(q: A.Query, f: A.Simulate, pc: PropertyCompiler) -> dict:
         pc.fail(f"the time bound {bound} of simulate must be a non-negative integer")
     if f.runs < 1:
         pc.fail(f"simulate needs at least one run, got {f.runs}")
-    fns = [pc.compile(e) for e in f.expressions]
-    return {"simulate": (int(bound), f.runs, fns, [unparse(e) for e in f.expressions])}
+    from .optimize import _hybrid
+
+    fns, cost = [], None
+    for e in f.expressions:
+        key, sym = _hybrid(pc.net, e)
+        if sym is None:
+            fns.append(pc.compile(e))
+            continue
+        if cost is not None and cost[0] != sym.py:
+            pc.fail("simulate: at most one hybrid clock per query (it is integrated along the runs)")
+        rates = {}
+        for pi, p in enumerate(pc.net.processes):
+            for li, loc in enumerate(p.locations):
+                entry = loc.rates.get(key)
+                if entry is not None:
+                    rates[(pi, li)] = pc.net.builder.compile_rate(entry)
+        cost = (sym.py, rates)
+        fns.append(None)
+    if cost is not None and q.under is not None:
+        pc.fail("simulate ... under a strategy: hybrid clocks are integrated only in runs of the network "
+                "itself (without under)")
+    return {"simulate": (int(bound), f.runs, fns, [unparse(e) for e in f.expressions]), "cost": cost}
 
 
 # ====================================================================== formatting

@@ -183,11 +183,26 @@ def test_admissible_rejects_a_collision_and_speeding(tmp_path):
     assert not verdict.ok and ("hits" in verdict.reason or "speed" in verdict.reason)
 
 
+def _critical_in_process(args: list[str]) -> subprocess.CompletedProcess:
+    """``commonupproad critical ARGS`` through the console entry point in this process."""
+    import contextlib
+    import io
+
+    from commonupproad.cli import main
+
+    out, err, code = io.StringIO(), io.StringIO(), 0
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            main(["critical", *args])
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    return subprocess.CompletedProcess(["critical", *args], code, out.getvalue(), err.getvalue())
+
+
 def test_cli_bad_input_is_one_line(tmp_path):
     src = write(tmp_path)
     for args in (["--count", "0"],):
-        res = subprocess.run([sys.executable, "-m", "commonupproad.cli", "critical", str(src), "--out",
-                              str(tmp_path / "o")] + args, capture_output=True, text=True)
+        res = _critical_in_process([str(src), "--out", str(tmp_path / "o"), *args])
         assert res.returncode == 2, res.stderr
         assert res.stderr.strip().count("\n") == 0 and res.stderr.startswith("error:")
     from commonupproad.critical.planners import load_planner

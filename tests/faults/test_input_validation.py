@@ -41,6 +41,7 @@ def test_mutated_demo_gives_exit_2_or_the_same_verdict(demo_dir, tmp_path):
     assert counts["clean_error"] > 100 and counts.get("unchanged", 0) > 10, counts
 
 
+@pytest.mark.slow
 def test_mutated_shared_scenario_gives_exit_2_or_the_same_verdict(shared_dir, tmp_path):
     path = shared_dir / "scenarios" / "paper" / SHARED_SMALL
     counts, bad = _corpus(path, tmp_path, per_kind=1)

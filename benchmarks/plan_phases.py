@@ -7,10 +7,13 @@ One command, each figure from fresh processes, printed as one table at the end:
   fastest run's report.json;
 * `plan --demo` with an empty numba cache (NUMBA_CACHE_DIR pointing at a fresh directory): the first run of a
   fresh install, how much longer than the warm run it takes, and whether the "compiling kernels" line was shown;
+* with `--variants N`: `plan` with the demo's game on N variants of the demo generated in code (start moved along
+  its heading, its speed and every obstacle's speed scaled; benchmarks/variants.py, seeded), files nobody tuned
+  the demo for: wall and CPU seconds each and their median;
 * the default `plan` (no options but --out) on the shared CommonRoad scenarios (`../shared/scenarios`, the
   24 files of `paper/` and `dev/`, or the first N with `--scenarios N`): wall per file, verdict, and the median.
 
-Usage: python benchmarks/plan_phases.py [--demo-name overtake] [--runs 3] [--no-cold] [--scenarios N|all|0]
+Usage: python benchmarks/plan_phases.py [--demo-name overtake] [--runs 3] [--no-cold] [--variants N] [--scenarios N|all|0]
                                         [--shared ../shared] [--timeout 300] [-- extra plan options]
 The load average is printed before and after: on a shared machine wall times are inflated; CPU seconds are
 the steadier figure.  With PYTHONDONTWRITEBYTECODE set, Python would compile the package's sources in every
@@ -56,12 +59,66 @@ def shared_scenarios(shared: Path, count) -> list[Path]:
     return files if count == "all" else files[: int(count)]
 
 
+def demo_game_flags(name: str) -> list[str]:
+    """The command-line options that give a scenario file the demo's game (its preset and tuning)."""
+    from commonupproad.scenario.demos import DEMOS
+
+    game = dict(DEMOS[name].game)
+    flags = ["--preset", game.pop("preset", "default")]
+    if "period_steps" in game:
+        flags += ["--period-steps", str(game.pop("period_steps"))]
+    if "horizon" in game:
+        flags += ["--horizon", str(game.pop("horizon"))]
+    inputs = game.pop("inputs", None)
+    if inputs is not None:  # a full grid of (steering rate, acceleration) or (acceleration, yaw rate)
+        first = ",".join(f"{v:g}" for v in sorted({a for a, _ in inputs}))
+        second = ",".join(f"{v:g}" for v in sorted({b for _, b in inputs}))
+        dyn = "ks" if flags[1] == "default" else "unicycle"
+        flags += (["--steering-rates", first, "--accelerations", second] if dyn == "ks"
+                  else ["--accelerations", first, "--yaw-rates", second])
+    if game:
+        raise SystemExit(f"demo {name}: no command-line options for {sorted(game)}")
+    return flags
+
+
+def _variant_row(a, cli, tmp: Path) -> tuple[str, str, str]:
+    """Plan with the demo's game on ``a.variants`` free variants of the demo scenario."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from variants import make_variants
+
+    from commonupproad.scenario.demos import DEMOS
+    from commonupproad.scenario.loader import read_scenario
+
+    base = DEMOS[a.demo_name].write(tmp / "variant-base")
+    _, problems = read_scenario(base)
+    pid = min(problems.planning_problem_dict)
+    variants = make_variants(base, pid, None, tmp / "variants", 0, a.variants, a.seed)
+    flags = demo_game_flags(a.demo_name)
+    walls, cpus = [], []
+    for v in variants:
+        wall, cpu, proc = _run(cli + ["plan", str(v.path), "--out", str(tmp / f"v-{v.path.stem}"), "--json",
+                                      *flags, *a.extra], timeout=a.timeout)
+        try:
+            report = json.loads(proc.stdout)
+            verdict, total = report["verdict"], report["seconds"]["total"]
+        except (ValueError, KeyError):
+            verdict, total = f"exit {proc.returncode}", float("nan")
+        walls.append(wall)
+        cpus.append(cpu)
+        print(f"variant    {wall:6.2f} s wall  {cpu:6.2f} s CPU   {v.path.stem} {v.params}: {verdict}, "
+              f"report total {total:.2f} s   {_load()}", flush=True)
+    return (f"plan, demo's game, {len(walls)} variants", f"{statistics.median(walls):.2f} s",
+            f"median (min {min(walls):.2f} s, max {max(walls):.2f} s; CPU median {statistics.median(cpus):.2f} s)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--demo-name", default="overtake")
     ap.add_argument("--runs", type=int, default=3, help="warm demo runs (the median is reported)")
     ap.add_argument("--no-cold", action="store_true", help="skip the empty-cache run")
     ap.add_argument("--scenarios", default="all", help="how many shared scenarios to plan on: all, N or 0")
+    ap.add_argument("--variants", type=int, default=0, help="variants of the demo to plan on with its game")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the variants")
     ap.add_argument("--shared", default=str(ROOT.parent / "shared"), help="the shared data folder")
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds per scenario run")
     ap.add_argument("extra", nargs="*", help="further plan options (demo runs)")
@@ -111,6 +168,8 @@ def main() -> None:
             rows.append(("first plan --demo (empty numba cache)", f"{wall:.2f} s",
                          f"{wall - warm:+.2f} s over the warm run, {cpu:.1f} s CPU, compile notice shown: {shown}"
                          " (target <= 20 s over warm)"))
+        if a.variants:
+            rows.append(_variant_row(a, cli, Path(tmp)))
         files = [] if a.scenarios == "0" else shared_scenarios(Path(a.shared), a.scenarios)
         if a.scenarios != "0" and not files:
             print(f"no shared scenarios under {a.shared}/scenarios: skipped", flush=True)

@@ -269,7 +269,9 @@ class Scene:
         if self.obstacles:
             self.legend.append(Patch(facecolor=OBSTACLE_COLOR, edgecolor=OBSTACLE_EDGE, label="other vehicles"))
         self._moving: list = []
-        self._title = self.ax.set_title("", fontsize=9)
+        # the scene's title is drawn once with the road; per frame only the short time text on the right
+        self._static_title = self.ax.set_title(title, fontsize=9, loc="left") if title else None
+        self._title = self.ax.set_title("", fontsize=9, loc="right" if title else "center")
         self._background = None
 
     # ---------------------------------------------------------------- building
@@ -318,8 +320,7 @@ class Scene:
         canvas = self.fig.canvas
         self._obstacles_at(ts)
         self._title.set_animated(True)
-        self._title.set_text(title if title is not None else
-                             f"{self.title}   t = {ts} ({ts * self.scenario.dt:.1f} s)".strip())
+        self._title.set_text(title if title is not None else self._time_text(ts))
         if self._background is None:
             canvas.draw()  # everything that is not animated
             self._background = canvas.copy_from_bbox(self.fig.bbox)
@@ -336,12 +337,18 @@ class Scene:
         self._obstacles_at(ts)
         for artist in self._moving:
             artist.set_animated(False)
-        self._title.set_text(title if title is not None else
-                             f"{self.title}   t = {ts} ({ts * self.scenario.dt:.1f} s)".strip())
+        self._title.set_animated(False)
+        if title is not None and self._static_title is not None:  # the given title replaces the scene's
+            self._static_title.set_text("")
+        self._title.set_text(title if title is not None else self._time_text(ts))
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         self.fig.savefig(path, dpi=dpi)
         return path
+
+    def _time_text(self, ts: int) -> str:
+        """The frame's time: with a scene title (drawn once on the left) only the time step and seconds."""
+        return f"t = {ts} ({ts * self.scenario.dt:.1f} s)"
 
     def close(self) -> None:
         plt.close(self.fig)

@@ -187,3 +187,18 @@ def test_a_hybrid_clock_is_integrated_along_the_runs():
     two = nta("hybrid clock c, d;", template("P", [("a", "A", "c' == 1 &amp;&amp; d' == 2")], [], "a"), "system P;")
     r = _simulate(two, "simulate [<=3; 1] {c, d}")
     assert r.verdict == "unsupported" and "one hybrid clock" in r.notes[0]
+
+
+def test_refusals_point_at_line_and_column(tmp_path):
+    m = tmp_path / "pingpong.xml"
+    m.write_text(PINGPONG)
+    q = tmp_path / "q.q"
+    q.write_text("E<> n == 1\n\nE<> (n == 1 &&\n  x < 2)\nE[<=3; 4] (max: n)\nsimulate [<=3; 1] {n, foo}\n")
+    r = run_cli(str(m), str(q))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines() == [
+        "error: q.q:4:5: strict clock constraint '<' in a query: integer-time verification is exact only for "
+        "closed constraints (<=, >=, ==)",
+        "error: q.q:5:1: E[<=T; N] (max: ...): statistical (SMC) estimates are not answered by symbolic "
+        "verification",
+        "error: q.q:6:23: unknown name 'foo'"]

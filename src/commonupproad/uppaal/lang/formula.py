@@ -10,11 +10,13 @@ from typing import Optional, Union
 @dataclass(frozen=True)
 class Num:
     value: Union[int, float]
+    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
 
 
 @dataclass(frozen=True)
 class Bool:
     value: bool
+    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
 
 
 @dataclass(frozen=True)
@@ -22,6 +24,7 @@ class Name:
     """An identifier, possibly dotted (``dStateEgo.detection.collide``) or indexed."""
 
     parts: tuple[str, ...]
+    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
 
     @property
     def text(self) -> str:
@@ -32,24 +35,28 @@ class Name:
 class Index:
     target: "Expr"
     index: "Expr"
+    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
 
 
 @dataclass(frozen=True)
 class Member:
     target: "Expr"
     name: str
+    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
 
 
 @dataclass(frozen=True)
 class Call:
     function: str
     args: tuple["Expr", ...] = ()
+    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
 
 
 @dataclass(frozen=True)
 class Unary:
     op: str  # "!", "-", "+"
     operand: "Expr"
+    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
 
 
 @dataclass(frozen=True)
@@ -57,6 +64,7 @@ class Binary:
     op: str  # "||", "&&", "imply", "==", "!=", "<", "<=", ">", ">=", "+", "-", "*", "/", "%"
     left: "Expr"
     right: "Expr"
+    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
 
 
 @dataclass(frozen=True)
@@ -64,6 +72,7 @@ class Conditional:
     condition: "Expr"
     then: "Expr"
     otherwise: "Expr"
+    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
 
 
 Expr = Union[Num, Bool, Name, Index, Member, Call, Unary, Binary, Conditional]

@@ -55,9 +55,10 @@ def _found(tok: Token) -> str:
 class QueryParser(Parser):
     """Queries on top of the declaration parser: its tokens, its expression grammar."""
 
-    def __init__(self, text: str):
+    def __init__(self, text: str, line_offset: int = 0):
         super().__init__(text)
         self.text = text
+        self.line_offset = line_offset  # the query's first line in its file, minus one
 
     def error(self, message: str, tok: Optional[Token] = None):
         tok = tok or self.tok
@@ -232,7 +233,7 @@ class QueryParser(Parser):
         e = self._nest(self.parse_ternary)
         if tree_depth(e, _expr_children) > MAX_TREE_DEPTH:
             raise ParseError(nesting_message(MAX_TREE_DEPTH, "query syntax tree"), e.line, e.col)
-        return typed(e)
+        return typed(e, self.line_offset)
 
 
 def _expr_children(e):
@@ -243,41 +244,45 @@ def _fail(e: Expr, message: str):
     raise ParseError(message, e.line, e.col)
 
 
-def typed(e: Expr) -> A.Expr:
+def typed(e: Expr, line_offset: int = 0) -> A.Expr:
     """The typed syntax of a side-effect-free expression of the declaration grammar (ParseError at the
-    first construct a state property cannot hold)."""
+    first construct a state property cannot hold); ``pos`` is each node's (line + line_offset, column)."""
     k = e.kind
+    pos = (e.line + line_offset, e.col)
+
+    def sub(x):
+        return typed(x, line_offset)
     if k == "int":
         if not abs(e.value) < 2 ** 63:
             _fail(e, f"the constant {e.value} is out of range (at most 2^63 in magnitude, finite)")
-        return A.Num(e.value)
+        return A.Num(e.value, pos)
     if k == "double":
         if not (math.isfinite(e.value) and abs(e.value) < 2 ** 63):
             _fail(e, "the constant is out of range (at most 2^63 in magnitude, finite)")
-        return A.Num(e.value)
+        return A.Num(e.value, pos)
     if k == "bool":
-        return A.Bool(e.value)
+        return A.Bool(e.value, pos)
     if k == "id":
         if e.value in _NOT_NAMES:
             _fail(e, f"expected an expression, found {e.value!r}")
-        return A.Name((e.value,))
+        return A.Name((e.value,), pos)
     if k == "call":
         if e.value in _NOT_NAMES:
             _fail(e, f"expected an expression, found {e.value!r}")
-        return A.Call(e.value, tuple(typed(a) for a in e.args))
+        return A.Call(e.value, tuple(sub(a) for a in e.args), pos)
     if k == "index":
-        return A.Index(typed(e.args[0]), typed(e.args[1]))
+        return A.Index(sub(e.args[0]), sub(e.args[1]), pos)
     if k == "member":
-        target = typed(e.args[0])
+        target = sub(e.args[0])
         if isinstance(target, A.Name):  # a.b.c without indexing is one dotted name
-            return A.Name(target.parts + (e.value,))
-        return A.Member(target, e.value)
+            return A.Name(target.parts + (e.value,), target.pos)
+        return A.Member(target, e.value, pos)
     if k == "unary" and e.op in ("!", "-", "+"):
-        return A.Unary(e.op, typed(e.args[0]))
+        return A.Unary(e.op, sub(e.args[0]), pos)
     if k == "binary" and e.op in _BINARY:
-        return A.Binary(e.op, typed(e.args[0]), typed(e.args[1]))
+        return A.Binary(e.op, sub(e.args[0]), sub(e.args[1]), pos)
     if k == "ternary":
-        return A.Conditional(typed(e.args[0]), typed(e.args[1]), typed(e.args[2]))
+        return A.Conditional(sub(e.args[0]), sub(e.args[1]), sub(e.args[2]), pos)
     if k in ("assign", "prefix", "postfix"):
         _fail(e, f"'{e.op}' changes the state: a query's expressions have no side effects")
     if k == "quant":
@@ -292,7 +297,7 @@ def typed(e: Expr) -> A.Expr:
 # ------------------------------------------------------------------------ entry points
 def _parse(text: str, line_offset: int, run):
     try:
-        p = QueryParser(text)
+        p = QueryParser(text, line_offset)
         return run(p)
     except ParseError as err:
         raise QuerySyntaxError(err.message, text, err.line, err.col, line_offset) from None

@@ -37,14 +37,19 @@ class Compiled:
 class PropertyCompiler:
     """Query expressions -> Python functions of the state tuple ``_S``."""
 
-    def __init__(self, net: Network, where: str):
+    def __init__(self, net: Network, where: str, source: Optional[str] = None):
         self.net = net
         self.where = where
+        self.source = source  # where the query text is (file, ``-q N``), for line:column in messages
+        self.at: list = []  # (line, column) of the query and of the expressions being compiled
         self.constants: list[int] = []
         self.ns = {"_qdiv": _qdiv, "_qmod": _qmod, "_load": net.load}
         self.n = 0
 
     def fail(self, message: str):
+        pos = next((p for p in reversed(self.at) if p and p[0]), None)
+        if pos is not None and self.source is not None:
+            raise UnsupportedQuery(f"{self.source}:{pos[0]}:{pos[1]}: {message}")
         raise UnsupportedQuery(f"{self.where}: {message}")
 
     def compile(self, e: A.Expr):
@@ -155,6 +160,13 @@ class PropertyCompiler:
 
     # expressions ----------------------------------------------------------------------
     def expr(self, e) -> tuple:
+        self.at.append(getattr(e, "pos", None))
+        try:
+            return self._expr(e)
+        finally:
+            self.at.pop()
+
+    def _expr(self, e) -> tuple:
         if isinstance(e, A.Num):
             return repr(e.value), VT("double") if isinstance(e.value, float) else VT("int", e.value, e.value)
         if isinstance(e, A.Bool):

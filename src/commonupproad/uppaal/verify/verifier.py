@@ -21,9 +21,10 @@ SATISFIED, NOT_SATISFIED, INCONCLUSIVE = "satisfied", "not satisfied", "inconclu
 class VerifierQuery:
     """One parsed query with where it came from (``file:line``)."""
 
-    def __init__(self, query: A.Query, where: str, index: int):
+    def __init__(self, query: A.Query, where: str, index: int, source: Optional[str] = None):
         self.query = query
         self.where = where
+        self.source = source  # the file (or ``-q N``, ``model query N``) without the line
         self.index = index
         self.compiled: dict = {}
         self.error: Optional[str] = None
@@ -42,13 +43,13 @@ def read_queries(path: Optional[Path] = None, texts: Sequence[str] = ()) -> list
         except QuerySyntaxError as e:
             raise InputError(f"{path}:{e.line}:{e.column}: {e.message}") from None
         for q in qf.queries:
-            out.append(VerifierQuery(q, f"{Path(path).name}:{q.line}", len(out) + 1))
+            out.append(VerifierQuery(q, f"{Path(path).name}:{q.line}", len(out) + 1, Path(path).name))
     for k, t in enumerate(texts, 1):
         try:
             q = parse_query(t)
         except QuerySyntaxError as e:
             raise InputError(f"-q {k}:{e.line}:{e.column}: {e.message}") from None
-        out.append(VerifierQuery(q, f"-q {k}", len(out) + 1))
+        out.append(VerifierQuery(q, f"-q {k}", len(out) + 1, f"-q {k}"))
     return out
 
 
@@ -65,7 +66,7 @@ def model_queries(net: Network) -> list[VerifierQuery]:
             v.error = f"model query {k}:{e.line}:{e.column}: {e.message}"
             out.append(v)
             continue
-        out.append(VerifierQuery(parsed, f"model query {k}", len(out) + 1))
+        out.append(VerifierQuery(parsed, f"model query {k}", len(out) + 1, f"model query {k}"))
     return out
 
 
@@ -96,7 +97,8 @@ class Verifier:
             if vq.query is None or vq.error:
                 continue
             try:
-                pc = PropertyCompiler(self.net, vq.where)
+                pc = PropertyCompiler(self.net, vq.where, vq.source)
+                pc.at.append((vq.query.line, 1))  # the query itself: where its refusals point
                 vq.compiled = self._compile(vq.query, pc)
                 bound = max([bound] + pc.constants)
             except (UnsupportedQuery, InputError) as e:

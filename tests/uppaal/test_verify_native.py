@@ -17,6 +17,7 @@ from commonupproad.uppaal.evaluate.runtime import EvaluationError
 from commonupproad.uppaal.verify import Limits, build_network, explore
 from commonupproad.uppaal.verify.verifier import Verifier, read_queries
 
+from model_text import perturbed_paper_model
 from test_verify import nta, template
 
 PAPER = Path(__file__).resolve().parents[2].parent / "shared" / "uppaal" / "paper-exp1"
@@ -172,7 +173,7 @@ def test_failed_check_falls_back_to_the_reference_error():
     assert _outcome(w, args)[0] == "error"
 
 
-def _same_prefix(path: Path, budget: int) -> None:
+def _same_prefix(path, budget: int) -> None:
     g_ref = explore(build_network(path, native=False), Limits(max_states=budget))
     net = build_network(path, native_budget=0)
     g_nat = explore(net, Limits(max_states=budget))
@@ -193,6 +194,18 @@ def test_paper_ramp_graph_prefix_with_kernels_equals_reference():
     or ["none"])
 def test_paper_graph_prefixes_with_kernels_equal_reference(path):
     _same_prefix(path, 1500)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not PAPER_MODELS, reason=f"paper models not found under {PAPER}")
+@pytest.mark.parametrize("seed", [1, 2])
+def test_perturbed_paper_models_graph_prefixes_with_kernels_equal_reference(seed):
+    """Copies of the Ramp and US101 models with moved obstacle trajectories (nobody tuned these)."""
+    for prefix in ("ZAM_Ramp", "USA_US101"):
+        path = next(p for p in PAPER_MODELS if p.name.startswith(prefix))
+        text = perturbed_paper_model(path.read_text(encoding="utf-8"), seed)
+        assert text != path.read_text(encoding="utf-8")
+        _same_prefix(text, 1500)
 
 
 @pytest.mark.slow

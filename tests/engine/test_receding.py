@@ -318,3 +318,44 @@ def test_steering_rates_from_the_curvature_ahead(tmp_path):
     assert speed_only[-1] < both[-1] == pytest.approx(min(r_max, need / period), abs=2e-3)
     with pytest.raises(InputError):
         RecedingOptions(curve_periods=0.0).validate()
+
+
+def test_retries_reuse_the_stage_games_an_earlier_plan_solved(tmp_path, monkeypatch):
+    """A retry whose stage starts where an earlier plan's did (same state, time step and options) gets that
+    stage's graph and strategy without exploring it again, and plans exactly as it would have without them."""
+    import commonupproad.engine.receding as receding
+
+    path = straight_road(tmp_path / "trap4.xml", 120.0, 15.0, (80.0, 100.0), (0, 60), wall_x=60.0)
+    task = load_task(path)
+    route = route_for_file(path, task=task)
+    explored = []
+    real_explore = receding.explore
+    monkeypatch.setattr(receding, "explore", lambda game, limits=None: explored.append(game.t0)
+                        or real_explore(game, limits))
+    ropts = RecedingOptions(retry_time=None)
+    shared = plan_receding(task, route=route, ropts=ropts)
+    n_shared = len(explored)
+    explored.clear()
+    monkeypatch.setattr(receding._StageCache, "get", lambda self, key: None)
+    alone = plan_receding(task, route=route, ropts=ropts)
+    assert "5 guidance schedule(s) tried" in shared.notes[0] and shared.notes == alone.notes
+    assert np.array_equal(shared.states, alone.states) and shared.verdict == alone.verdict
+    assert n_shared < len(explored)  # the retries' first stages (at least) were not explored again
+
+
+def test_stage_cache_holds_a_bounded_number_of_states():
+    from types import SimpleNamespace
+
+    from commonupproad.engine.receding import _StageCache
+
+    def graph(n):
+        return (SimpleNamespace(stats=SimpleNamespace(states=n)), None, None)
+
+    cache = _StageCache(max_states=10)
+    cache.put("a", graph(6))
+    cache.put("b", graph(3))
+    cache.put("c", graph(4))  # 13 > 10: the oldest goes
+    assert cache.get("a") is None and cache.get("b") is not None and cache.get("c") is not None
+    cache.put("huge", graph(11))
+    assert cache.get("huge") is None and cache.hits == 2
+    assert cache.get(["unhashable"]) is None

@@ -142,6 +142,14 @@ class FailSafe:
         #: between the samples too (continuous-time games, strict rule)
         self.continuous = rear_end == "strict" and getattr(self.predicates, "swept", None) is not None
 
+    def identity(self) -> tuple:
+        """What this check's verdicts depend on beyond the states asked about: equal identities, equal verdicts
+        (the obstacle tables' content per time step is the task's)."""
+        import dataclasses
+
+        return (self.brake, self.until, self.last_step, self.rear_end, self.manoeuvres,
+                dataclasses.replace(self.game.options, horizon=None))
+
     def steps_to_stop(self, v: float) -> int:
         return int(math.ceil(max(v, 0.0) / (self.brake * self.dt) - 1e-9)) + 1
 

@@ -394,6 +394,43 @@ def _solve_stage(graph: GameGraph, failsafe: Optional[FailSafe], h: int, deadlin
 FAILSAFE_BLOCK = 8192
 
 
+class _StageCache:
+    """Explored and solved stage games by (fixed-point state, time step, horizon, stage options, whether the
+    state budget capped it, the fail-safe check's identity), shared by the plans of one task (its retries): a
+    retry whose stage starts where an earlier plan's did, with the same options, gets the same graph and
+    strategy (exploration and solving are deterministic) without redoing them.  At most ``max_states`` states
+    are held (the oldest stages are dropped first)."""
+
+    def __init__(self, max_states: int = 2_000_000):
+        self.max_states = int(max_states)
+        self._items: dict = {}
+        self._states = 0
+        self.hits = 0
+
+    def get(self, key):
+        try:
+            got = self._items.get(key)
+        except TypeError:  # unhashable options: never shared
+            return None
+        if got is not None:
+            self.hits += 1
+        return got
+
+    def put(self, key, value) -> None:
+        n = int(value[0].stats.states)
+        if n > self.max_states:
+            return
+        try:
+            hash(key)
+        except TypeError:
+            return
+        while self._items and self._states + n > self.max_states:
+            old = next(iter(self._items))
+            self._states -= int(self._items.pop(old)[0].stats.states)
+        self._items[key] = value
+        self._states += n
+
+
 @dataclass
 class _Budget:
     """What is left of the caller's limits, shared by every stage of every plan (retries included)."""
@@ -451,7 +488,8 @@ def plan_receding(task: PlanningTask, options: Optional[GameOptions] = None, rou
         retries = retries + overrides
     first_ropts = ropts if lead is None else dataclasses.replace(
         ropts, **lead, retry_schedules=(), retry_horizons=(), retry_overrides=()).validate()
-    first = _plan_once(task, options, route, first_ropts, start, budget)
+    solved = _StageCache()  # stage games a retry meets again (same state, step and options) are not redone
+    first = _plan_once(task, options, route, first_ropts, start, budget, solved)
     if lead is not None:
         what = ", ".join(f"{k}={v}" for k, v in lead.items())
         first = dataclasses.replace(first, notes=(f"the route at its advisory speed leaves little of the goal's "
@@ -474,7 +512,7 @@ def plan_receding(task: PlanningTask, options: Optional[GameOptions] = None, rou
             break
         alt = dataclasses.replace(ropts, **change, retry_schedules=(), retry_horizons=(),
                                   retry_overrides=()).validate()
-        plan = _plan_once(task, options, route, alt, start, budget)
+        plan = _plan_once(task, options, route, alt, start, budget, solved)
         tried += 1
         if plan.verdict == GOAL_REACHED:
             what = ", ".join(f"{k}={v}" for k, v in change.items()) or "the options as given"
@@ -519,8 +557,10 @@ def _under_rule(plan: RecedingPlan, ropts: RecedingOptions) -> RecedingPlan:
 
 
 def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Optional[Route],
-               ropts: RecedingOptions, start: float, budget: _Budget) -> RecedingPlan:
-    """One receding-horizon plan with ``ropts``' guidance schedule, within what is left of ``budget``."""
+               ropts: RecedingOptions, start: float, budget: _Budget,
+               solved: Optional["_StageCache"] = None) -> RecedingPlan:
+    """One receding-horizon plan with ``ropts``' guidance schedule, within what is left of ``budget``.
+    ``solved``: the stage games explored and solved by earlier plans of the same task (reused, not redone)."""
     options = (options or preset("default")).validate()
     if options.dynamics != "ks":
         raise InputError("the receding-horizon planner needs the KS model (presets 'default' or a ks preset)")
@@ -613,20 +653,29 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
                 h = ropts.horizon + extra
                 game = StageGame(base, q, ts, h, stage_opts)
                 cap = min(ropts.max_states_per_stage, budget.states)
-                graph = explore(game, Limits(max_states=cap, time_limit=max(budget.left(), 0.01),
-                                             max_memory_gb=budget.memory_gb))
-                budget.states -= graph.stats.states
+                key = (q.tobytes(), int(ts), h, stage_opts, cap >= ropts.max_states_per_stage,
+                       failsafe.identity() if ropts.failsafe else None)
+                hit = solved.get(key) if solved is not None else None
+                if hit is not None:
+                    graph, (ok, allowed, terms, fs_count), masks = hit
+                else:
+                    graph = explore(game, Limits(max_states=cap, time_limit=max(budget.left(), 0.01),
+                                                 max_memory_gb=budget.memory_gb))
+                    budget.states -= graph.stats.states
                 stopped = graph.stats.stopped_by
                 if stopped in ("interrupt", "time limit", "memory budget") or (
                         stopped == "state budget" and cap < ropts.max_states_per_stage):
                     break
-                masks: list = []
-                try:
-                    ok, allowed, terms, fs_count = _solve_stage(graph, failsafe if ropts.failsafe else None, h,
-                                                                budget.until(), masks)
-                except TimeLimitReached as stop:
-                    ok, phase = False, stop.phase
-                    break
+                if hit is None:
+                    masks = []
+                    try:
+                        ok, allowed, terms, fs_count = _solve_stage(graph, failsafe if ropts.failsafe else None, h,
+                                                                    budget.until(), masks)
+                    except TimeLimitReached as stop:
+                        ok, phase = False, stop.phase
+                        break
+                    if solved is not None and graph.complete:
+                        solved.put(key, (graph, (ok, allowed, terms, fs_count), masks))
                 tried.append({"horizon_periods": h, "steering_level": level, "actions": len(game.action_names),
                               "steering_rates": sorted({float(r) for r, _ in game.options.inputs}),
                               "states": int(graph.stats.states), "terminals": int(terms),

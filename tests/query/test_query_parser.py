@@ -152,3 +152,15 @@ def test_declaration_constructs_a_query_cannot_hold(text, column, word):
     with pytest.raises(QuerySyntaxError) as info:
         parse_query(text)
     assert info.value.column == column and word in str(info.value), str(info.value)
+
+
+def test_the_engine_names_the_line_and_column_of_an_unknown_name():
+    from commonupproad.query.expressions import compile_expression
+    from commonupproad.query import UnsupportedQuery
+
+    class Game:
+        state_labels = ("x", "y")
+
+    q = parse_query_file("E<> x > 1\n\nE<> (x > 1 &&\n   foo > 2)\n").queries[1]
+    with pytest.raises(UnsupportedQuery, match=r"^query 4:4: unknown name 'foo'"):
+        compile_expression(q.formula.body, Game())

@@ -208,7 +208,19 @@ class _Compiler:
         self.labels = tuple(game.state_labels)
 
     def compile(self, e: A.Expr) -> tuple[Callable, bool, bool]:
-        """(function of Env, is boolean, is constant)."""
+        """(function of Env, is boolean, is constant); an UnsupportedQuery names the line:column of the
+        innermost construct it concerns (where the parser recorded one)."""
+        try:
+            return self._compile(e)
+        except UnsupportedQuery as err:
+            pos = getattr(e, "pos", (0, 0))
+            if getattr(err, "located", False) or not pos[0]:
+                raise
+            located = UnsupportedQuery(f"query {pos[0]}:{pos[1]}: {err}")
+            located.located = True
+            raise located from None
+
+    def _compile(self, e: A.Expr) -> tuple[Callable, bool, bool]:
         if isinstance(e, A.Num):
             v = e.value
             return (lambda env: np.asarray(v)), False, True

@@ -237,3 +237,17 @@ def test_without_a_cache_directory_kernels_wait_for_their_budget(monkeypatch):
     net = build_network(_model())
     assert net.kernels.path is None and net.kernels.cached == []
     assert all(w.mode[0] == 0 for w in net.kernels.wrappers.values())
+
+
+def test_a_damaged_kernel_module_in_the_cache_is_written_afresh(tmp_path, monkeypatch):
+    monkeypatch.setenv("COMMONUPPROAD_KERNEL_CACHE", str(tmp_path))
+    xml = _model()
+    path = Path(build_network(xml).kernels.path)
+    good = path.read_text(encoding="utf-8")
+    path.write_text(good[: len(good) // 2] + "\n)(\n", encoding="utf-8")  # a cut-off write
+    import sys
+
+    sys.modules.pop(path.stem, None)
+    net = build_network(xml)
+    assert Path(net.kernels.path).read_text(encoding="utf-8") == good
+    assert net.kernels.cached == []

@@ -688,29 +688,45 @@ def _load_module(text: str) -> tuple:
     code is on disk).
     The module is a file named by the hash of its text, so numba's cache beside it is reused by every
     later build of the same model; without a usable cache directory it is executed in memory."""
+    d = cache_dir()
+    if d is not None:
+        try:
+            return _load_file(d, text)
+        except (OSError, SyntaxError, ValueError, ImportError):
+            pass  # an unwritable or damaged cache: the kernels are compiled in memory
+    ns: dict = {}
+    exec(compile(text.replace("njit(cache=True)", "njit(cache=False)"), "<uppaal kernels>", "exec"), ns)
+    return ns, None, set()
+
+
+def _load_file(d: str, text: str) -> tuple:
+    import glob
     import hashlib
     import importlib.util
     import os
+    import sys
     import tempfile
 
     import numba
 
-    d = cache_dir()
-    if d is None:
-        ns: dict = {}
-        text_nc = text.replace("njit(cache=True)", "njit(cache=False)")
-        exec(compile(text_nc, "<uppaal kernels>", "exec"), ns)
-        return ns, None, set()
     key = hashlib.sha256((numba.__version__ + "\n" + text).encode()).hexdigest()[:24]
     name = f"uppaal_kernels_{key}"
     path = os.path.join(d, name + ".py")
-    if not os.path.exists(path):
+    try:
+        with open(path, encoding="utf-8") as f:
+            intact = f.read() == text
+    except (OSError, UnicodeDecodeError):
+        intact = False
+    if not intact:  # absent, or damaged: written afresh (atomically)
         fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    import sys
-
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(text)
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
     mod = sys.modules.get(name)
     if mod is None:  # registered: numba's cached code finds its module's globals by the module's name
         spec = importlib.util.spec_from_file_location(name, path)
@@ -721,8 +737,6 @@ def _load_module(text: str) -> tuple:
         except BaseException:
             sys.modules.pop(name, None)
             raise
-    import glob
-
     index = glob.glob(os.path.join(d, "__pycache__", glob.escape(name) + ".*.nbi"))
     cached = {os.path.basename(f)[len(name) + 1:].rsplit("-", 1)[0] for f in index}
     return vars(mod), path, cached

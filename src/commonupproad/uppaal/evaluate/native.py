@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Optional
 
+from ...errors import Error
 from ..lang.ast import Expr
 from .compiler import FunctionCompiler, ModuleCompiler
 from .expressions import LV, R, Scope, Sym, err
@@ -32,7 +33,7 @@ from .runtime import BUILTINS, INT32_MAX, INT32_MIN, EvaluationError
 from .values import BOOL, DOUBLE, INT32, VT, default_value
 
 
-class NativeUnsupported(Exception):
+class NativeUnsupported(Error):
     """The function uses something the kernel compiler does not treat (it keeps its Python code)."""
 
 

@@ -157,6 +157,10 @@ def test_report_md(demo_dir, tmp_path):
         report.to_dict(), tmp_path / "r3.md").read_text()
     bare = dict(report.to_dict(), safe=False, actions=(), validation={}, verdict="no_safe_plan")
     assert "(no plan)" in write_report_md(bare, tmp_path / "r4.md").read_text()
+    assert "- why:" not in write_report_md(bare, tmp_path / "r4.md").read_text()
+    why = "no safe plan from time step 0: every action sequence is defeated by time step 26"
+    explained = dict(bare, explanation={"summary": why, "counterexample": {"time_step": 26}})
+    assert f"- why: {why}" in write_report_md(explained, tmp_path / "r5.md").read_text()
 
 
 def test_fan_gif_is_written_only_when_asked_for(demo_dir, tmp_path):

@@ -35,7 +35,11 @@ def render_report_md(report: Mapping, images: Optional[Mapping[str, str]] = None
             f"- horizon: {r.get('horizon', '')} periods of {_fmt(r.get('period_s', ''))} s", ""]
     goal = (f"yes, at time step {r.get('goal_time_step')}" if r.get("goal_reached") else "no")
     out += ["## Verdict", "", f"**{r.get('verdict', '')}**", "",
-            f"- safe plan: {'yes' if r.get('safe') else 'no'}", f"- goal reached: {goal}", ""]
+            f"- safe plan: {'yes' if r.get('safe') else 'no'}", f"- goal reached: {goal}"]
+    why = (r.get("explanation") or {}).get("summary")
+    if why:
+        out.append(f"- why: {why}")
+    out.append("")
     queries = r.get("queries") or {}
     if queries:
         out += ["## Queries", ""] + _table(("query", "verdict"), [(f"`{q}`", _fmt(v)) for q, v in queries.items()])

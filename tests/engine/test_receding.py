@@ -332,13 +332,13 @@ def test_retries_reuse_the_stage_games_an_earlier_plan_solved(tmp_path, monkeypa
     real_explore = receding.explore
     monkeypatch.setattr(receding, "explore", lambda game, limits=None: explored.append(game.t0)
                         or real_explore(game, limits))
-    ropts = RecedingOptions(retry_time=None)
+    ropts = RecedingOptions(retry_schedules=((None, 0.5),), retry_horizons=(), retry_overrides=())
     shared = plan_receding(task, route=route, ropts=ropts)
     n_shared = len(explored)
     explored.clear()
     monkeypatch.setattr(receding._StageCache, "get", lambda self, key: None)
     alone = plan_receding(task, route=route, ropts=ropts)
-    assert "5 guidance schedule(s) tried" in shared.notes[0] and shared.notes == alone.notes
+    assert "2 guidance schedule(s) tried" in shared.notes[0] and shared.notes == alone.notes
     assert np.array_equal(shared.states, alone.states) and shared.verdict == alone.verdict
     assert n_shared < len(explored)  # the retries' first stages (at least) were not explored again
 

@@ -1,6 +1,7 @@
 """The UPPAAL network verifier on the paper's generated models, next to UPPAAL's own log.
 
-    python benchmarks/uppaal_verify.py [--models DIR] [--only NAME,...] [--no-minE] [--no-native] [--json OUT]
+    python benchmarks/uppaal_verify.py [--models DIR] [--only NAME,...] [--no-minE] [--no-native] [--kernels-now]
+                                       [--json OUT]
 
 For each model: build time, the three queries of query_exp1.q (E[], control: A[], minE under safe) with
 verdict, states and CPU time, explored states per second, and UPPAAL's verdict, stored states and CPU
@@ -34,6 +35,8 @@ def main() -> None:
     ap.add_argument("--only", default="")
     ap.add_argument("--no-minE", action="store_true", help="skip the third query (minE)")
     ap.add_argument("--no-native", action="store_true", help="no numba kernels: generated Python only")
+    ap.add_argument("--kernels-now", action="store_true",
+                    help="kernels from the first call (uppaal verify --kernels now): compiled if not cached")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
     log = {r.scenario: r for r in parse_output((a.models / "result_exp1.log").read_text())}
@@ -50,7 +53,8 @@ def main() -> None:
         if a.no_minE:
             qs = qs[:2]
         c0 = time.process_time()
-        v = Verifier(path, network=build_network(path, native=not a.no_native))
+        v = Verifier(path, network=build_network(path, native=not a.no_native,
+                                                 native_budget=0 if a.kernels_now else None))
         build = time.process_time() - c0
         k = v.net.kernels
         kernels = "no kernels" if k is None or not k.wrappers else (

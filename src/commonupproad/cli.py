@@ -497,15 +497,20 @@ def uppaal_check(model: Path) -> int:
 @click.option("--time-limit", type=float, default=None,
               help="Max time (s) of building the network, exploring and every query, counted from the command's start.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of simulate's random runs.")
+@click.option("--kernels", type=click.Choice(["auto", "now", "off"]), default="auto", show_default=True,
+              help="The model's stateless functions as numba kernels: once their Python has cost 1 CPU second "
+                   "(auto; at once where this machine caches their machine code), from the first call (now: "
+                   "compiled on the first run, cached for later ones), or never (off).")
 def uppaal_verify(model: Path, queries: Optional[Path], texts: tuple, as_json: bool, state_budget: int,
-                  time_limit: Optional[float], seed: int = 0) -> int:
+                  time_limit: Optional[float], seed: int = 0, kernels: str = "auto") -> int:
     """Verify a UPPAAL 5 timed-game network without UPPAAL (digitised time): E<> E[] A[] A<> A[ U ],
     control: A[] / A<> / A[ U ], strategy S = ..., ... under S, minE/maxE, simulate [<=T; N] {...}.
     Without QUERIES or -q, the model's own."""
     started = _command_started()
     from .uppaal.verify.verifier import run_command
 
-    code, out, err = run_command(model, queries, texts, as_json, state_budget, time_limit, started, seed=seed)
+    code, out, err = run_command(model, queries, texts, as_json, state_budget, time_limit, started, seed=seed,
+                                 kernels=kernels)
     click.echo(out)
     for line in err:
         click.echo(line, err=True)

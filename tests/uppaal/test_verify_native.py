@@ -18,7 +18,7 @@ from commonupproad.uppaal.verify import Limits, build_network, explore
 from commonupproad.uppaal.verify.verifier import Verifier, read_queries
 
 from model_text import perturbed_paper_model
-from test_verify import nta, template
+from test_verify import nta, run_cli, template
 
 PAPER = Path(__file__).resolve().parents[2].parent / "shared" / "uppaal" / "paper-exp1"
 PAPER_MODELS = sorted(PAPER.glob("*_generated_lanelet.xml")) if PAPER.is_dir() else []
@@ -251,3 +251,19 @@ def test_a_damaged_kernel_module_in_the_cache_is_written_afresh(tmp_path, monkey
     net = build_network(xml)
     assert Path(net.kernels.path).read_text(encoding="utf-8") == good
     assert net.kernels.cached == []
+
+
+def test_cli_kernels_now_and_off_give_the_same_answers(tmp_path):
+    import json
+
+    m = tmp_path / "walk.xml"
+    m.write_text(_model(), encoding="utf-8")
+    qs = ["E<> px == 30 && py == 20", "A[] px >= 0", "control: A[] py <= 25"]
+    answers = {}
+    for mode in ("now", "off", "auto"):
+        r = run_cli(str(m), *[a for q in qs for a in ("-q", q)], "--json", "--kernels", mode)
+        assert r.returncode == 0, r.stderr
+        answers[mode] = [(d["verdict"], d["states"]) for d in map(json.loads, r.stdout.splitlines())]
+    assert answers["now"] == answers["off"] == answers["auto"]
+    r = run_cli(str(m), "-q", qs[0], "--kernels", "fast")
+    assert r.returncode == 2 and "--kernels" in r.stderr

@@ -414,11 +414,15 @@ def format_verifyta(results: Sequence[QueryResult], queries: Sequence[VerifierQu
 
 def run_command(model: Path, queries: Optional[Path], texts: Sequence[str], as_json: bool,
                 state_budget: Optional[int], time_limit: Optional[float],
-                started: Optional[float] = None, seed: int = 0) -> tuple[int, str, list[str]]:
+                started: Optional[float] = None, seed: int = 0,
+                kernels: str = "auto") -> tuple[int, str, list[str]]:
     """``uppaal verify``: (exit code, stdout, stderr lines).  0 every query answered, 2 a query is not
     supported (one line each on stderr), 3 a limit or Ctrl-C left a verdict inconclusive.  The time limit
     counts from ``started`` (the command's start, a ``time.perf_counter()`` time; default: now) and covers
-    building the network, exploring and every query."""
+    building the network, exploring and every query.  ``kernels``: ``auto`` (the model's stateless
+    functions run as numba kernels once their generated Python has cost a CPU budget, or at once where
+    their machine code is cached), ``now`` (from the first call: compiled now if not cached), ``off``
+    (generated Python only)."""
     from ...query.model import results_to_json_lines
 
     if state_budget is not None and state_budget < 1:
@@ -430,10 +434,14 @@ def run_command(model: Path, queries: Optional[Path], texts: Sequence[str], as_j
         raise InputError(f"cannot read model {model}: {'not a file' if model.exists() else 'not found'}")
     if queries is not None and not Path(queries).is_file():
         raise InputError(f"cannot read queries {queries}: not found")
+    if kernels not in ("auto", "now", "off"):
+        raise InputError(f"--kernels must be auto, now or off (got {kernels})")
     qs = read_queries(queries, texts) if queries is not None or texts else None
     started = time.perf_counter() if started is None else started
+    net = build_network(model, native=kernels != "off", native_budget=0 if kernels == "now" else None)
     v = Verifier(model, G.Limits(state_budget, time_limit,
-                                 None if time_limit is None else started + float(time_limit)), seed=seed)
+                                 None if time_limit is None else started + float(time_limit)), network=net,
+                 seed=seed)
     if qs is None:
         qs = model_queries(v.net)
         if not qs:

@@ -22,22 +22,27 @@ def solution_poses(path):
 
 @pytest.fixture(scope="module")
 def plans(tmp_path_factory):
+    """``get(time) -> (task, report)``: the crossing demo planned once per time mode, when a test asks for it."""
     root = tmp_path_factory.mktemp("crossing")
     path = DEMOS["crossing"].write(root)
     out = {}
-    for time in ("sampled", "continuous"):
-        opts = DEMOS["crossing"].options().with_(time=time)
-        out[time] = run_plan(path, root / time, options=opts, gif=False, plots=False)
-    return load_task(path), out
+
+    def get(time):
+        if time not in out:
+            opts = DEMOS["crossing"].options().with_(time=time)
+            out[time] = run_plan(path, root / time, options=opts, gif=False, plots=False)
+        return load_task(path), out[time]
+
+    return get
 
 
 def _verdicts(report):
     return {c["name"]: c["verdict"] for c in report.validation["checks"]}
 
 
+@pytest.mark.slow
 def test_sampled_plan_passes_valid_solution_but_not_the_continuous_checks(plans):
-    task, out = plans
-    r = out["sampled"]
+    task, r = plans("sampled")
     assert r.safe and r.time == "sampled"
     v = _verdicts(r)
     assert v["collision"] == PASS and r.validation["valid"]  # valid_solution accepts it ...
@@ -47,8 +52,7 @@ def test_sampled_plan_passes_valid_solution_but_not_the_continuous_checks(plans)
 
 
 def test_continuous_plan_passes_the_dense_and_the_checkers_continuous_check(plans):
-    task, out = plans
-    r = out["continuous"]
+    task, r = plans("continuous")
     assert r.safe and r.time == "continuous"
     assert _verdicts(r)[CONTINUOUS] == PASS and r.validation["valid"]
     steps, poses = solution_poses(r.outputs["solution"])

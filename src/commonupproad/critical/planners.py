@@ -82,9 +82,9 @@ def reactive(scenario, planning_problem, max_steps: int = 400, time_limit: float
     """commonroad-reactive-planner's own replanning loop in its default configuration; ``time_limit`` counts the
     CPU seconds of this process (it plans in one process), so a loaded machine gives it the same budget."""
     try:
-        from .. import _clcs  # noqa: F401  (fork-safe commonroad-clcs, before the route planner loads it)
-        from commonroad_route_planner.reference_path_planner import ReferencePathPlanner
-        from commonroad_route_planner.route_planner import RoutePlanner
+        from .._route_planner import planners
+
+        RoutePlanner, ReferencePathPlanner = planners()  # its picture module only if it draws one
         from commonroad_rp.reactive_planner import ReactivePlanner
         from commonroad_rp.utility.config import ReactivePlannerConfiguration
         from commonroad_rp.utility.evaluation import create_full_solution_trajectory

@@ -226,9 +226,9 @@ def plan_route(scenario, planning_problem, task: Optional[PlanningTask] = None) 
     ``task`` supplies the goal area (the loader's union of goal shapes); without it the
     planning problem's goal shapes are used.  Raises ``ValueError`` if the route planner finds none.
     """
-    from .. import _clcs  # noqa: F401  (fork-safe commonroad-clcs, before the route planner loads it)
-    from commonroad_route_planner.reference_path_planner import ReferencePathPlanner
-    from commonroad_route_planner.route_planner import RoutePlanner
+    from .._route_planner import planners
+
+    RoutePlanner, ReferencePathPlanner = planners()  # its picture module only if it draws one
 
     quiet = logging.ERROR
     routes = RoutePlanner(scenario.lanelet_network, planning_problem, scenario=scenario,

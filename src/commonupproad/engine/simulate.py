@@ -354,6 +354,10 @@ def parse_simulation_text(text: str) -> dict[str, list[list[tuple[float, float]]
     return out
 
 
+#: the most state values (runs x (periods + 1) x state variables) one simulate query may store: 400 MB.
+MAX_SIMULATED_VALUES = 50_000_000
+
+
 def simulate(game, strategy=None, runs: int = 1, steps: Optional[int] = None, seed: int = 0,
              deadline=None) -> Simulation:
     """``runs`` runs of at most ``steps`` periods (default: the horizon) under ``strategy`` (``deadline``:
@@ -363,6 +367,10 @@ def simulate(game, strategy=None, runs: int = 1, steps: Optional[int] = None, se
         raise InputError(f"simulate needs at least one run, got {runs}")
     if not 0 <= steps <= game.horizon:
         raise InputError(f"simulate bound {steps} is outside 0..{game.horizon} (the game's horizon)")
+    values = int(runs) * (steps + 1) * max(1, int(game.dim))
+    if values > MAX_SIMULATED_VALUES:
+        raise InputError(f"simulate: {runs} runs of {steps} periods would store {values:.3g} state values "
+                         f"(at most {MAX_SIMULATED_VALUES:.0e}); ask for fewer runs")
     r = rollout(game, strategy_policy(game, strategy), int(runs), steps, np.random.default_rng(seed),
                 deadline=deadline)
     time_step = getattr(game, "time_step", lambda t: t)

@@ -13,6 +13,8 @@ COLLISION = ("exact", "circles", "centre-distance")
 OPPONENTS = ("replay", "nondeterministic")
 #: ``sampled``: predicates at the scenario time steps only; ``continuous``: also between them (swept areas)
 TIME = ("sampled", "continuous")
+#: the largest safety margin (m) a game accepts: beyond it the inflated shapes leave every road.
+MAX_SAFETY_MARGIN = 1000.0
 
 
 @dataclass(frozen=True)
@@ -80,8 +82,9 @@ class GameOptions:
         for name in ("position_resolution", "angle_resolution", "velocity_resolution"):
             if not getattr(self, name) > 0:
                 raise InputError(f"{name.replace('_', ' ')} must be positive")
-        if not (self.safety_margin >= 0 and math.isfinite(self.safety_margin)):
-            raise InputError(f"safety margin must be a non-negative number (got {self.safety_margin})")
+        if not 0 <= self.safety_margin <= MAX_SAFETY_MARGIN:
+            raise InputError(f"safety margin must be a number of metres in 0..{MAX_SAFETY_MARGIN:g} "
+                             f"(got {self.safety_margin})")
         if self.max_opponents < 0:
             raise InputError("max_opponents must be >= 0")
         if self.heading_window is not None and not self.heading_window >= 0:

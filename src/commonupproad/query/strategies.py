@@ -29,8 +29,9 @@ def save_strategy(strategy: Strategy, game, path: Union[str, Path]) -> Path:
     from ..strategy.permissive import PermissiveTree, TreeError
     from .model import _permissive
 
+    path = Path(path)
+    _refuse_non_strategy_target(path)
     if isinstance(strategy, LearnedStrategy):
-        path = Path(path)
         try:
             strategy.save(path)
         except OSError as exc:
@@ -42,12 +43,28 @@ def save_strategy(strategy: Strategy, game, path: Union[str, Path]) -> Path:
     except TreeError as exc:
         raise InputError(f"cannot save strategy {strategy.name!r} as a tree: {exc}") from None
     tree.meta.update({"kind": kind, "saved_by": "commonupproad saveStrategy"})
-    path = Path(path)
+    from ..outputs import write_text_atomic
+
     try:
-        path.write_text(json.dumps(tree.to_dict()), encoding="utf-8")
+        write_text_atomic(path, json.dumps(tree.to_dict()))
     except OSError as exc:
         raise InputError(f"cannot write strategy file {path}: {exc.strerror or exc}") from None
     return path
+
+
+def _refuse_non_strategy_target(path: Path) -> None:
+    """saveStrategy replaces only strategy files: a scenario, a query file or any other file at ``path`` is an
+    input of someone and is never written over."""
+    if path.is_dir():
+        raise InputError(f"cannot write strategy file {path}: Is a directory")
+    if not path.exists():
+        return
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        doc = None
+    if not (isinstance(doc, dict) and ("format" in doc or "regressors" in doc or "statevars" in doc)):
+        raise InputError(f"saveStrategy would write over {path}, which is not a strategy file; choose another name")
 
 
 def load_strategy(path: Union[str, Path], game, graph: GameGraph, name: str) -> PermissiveStrategy:

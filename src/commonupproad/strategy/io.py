@@ -297,5 +297,7 @@ def dumps_strategy(doc: dict) -> str:
 
 
 def save_strategy(doc: dict, path: str | Path) -> None:
-    """Write ``doc`` as a UPPAAL strategy file (validated first)."""
-    Path(path).write_text(dumps_strategy(doc), encoding="utf-8")
+    """Write ``doc`` as a UPPAAL strategy file (validated first; atomically: a whole file or none)."""
+    from ..outputs import write_text_atomic
+
+    write_text_atomic(path, dumps_strategy(doc))

@@ -1,6 +1,7 @@
 """The verifier: a model, its queries, one explored graph shared by them, strategies by name."""
 from __future__ import annotations
 
+import math
 import os
 import time
 from pathlib import Path
@@ -343,6 +344,10 @@ class Verifier:
         return INCONCLUSIVE, {}
 
 
+#: the most points (runs x (time bound + 1)) one simulate query may keep in memory.
+MAX_SIMULATED_POINTS = 50_000_000
+
+
 def _compile_simulate(q: A.Query, f: A.Simulate, pc: PropertyCompiler) -> dict:
     """``simulate [<=T; N] {e, ...}``: (T, N, compiled expressions, their texts)."""
     from ...query.expressions import unparse
@@ -355,6 +360,9 @@ def _compile_simulate(q: A.Query, f: A.Simulate, pc: PropertyCompiler) -> dict:
         pc.fail(f"the time bound {bound} of simulate must be a non-negative integer")
     if f.runs < 1:
         pc.fail(f"simulate needs at least one run, got {f.runs}")
+    if f.runs * (int(bound) + 1) > MAX_SIMULATED_POINTS:
+        pc.fail(f"simulate: {f.runs} runs of {int(bound)} time units would keep more than "
+                f"{MAX_SIMULATED_POINTS:.0e} points; ask for fewer runs or a smaller bound")
     from .optimize import _hybrid
 
     fns, cost = [], None
@@ -427,13 +435,13 @@ def run_command(model: Path, queries: Optional[Path], texts: Sequence[str], as_j
 
     if state_budget is not None and state_budget < 1:
         raise InputError(f"--state-budget must be at least 1 (got {state_budget})")
-    if time_limit is not None and not time_limit > 0:
-        raise InputError(f"--time-limit must be positive (got {time_limit})")
+    if time_limit is not None and not 0 < time_limit < math.inf:
+        raise InputError(f"--time-limit must be a positive number of seconds (got {time_limit})")
     model = Path(model)
     if not model.is_file():
         raise InputError(f"cannot read model {model}: {'not a file' if model.exists() else 'not found'}")
     if queries is not None and not Path(queries).is_file():
-        raise InputError(f"cannot read queries {queries}: not found")
+        raise InputError(f"cannot read queries {queries}: {'not a file' if Path(queries).exists() else 'not found'}")
     if kernels not in ("auto", "now", "off"):
         raise InputError(f"--kernels must be auto, now or off (got {kernels})")
     qs = read_queries(queries, texts) if queries is not None or texts else None

@@ -568,13 +568,20 @@ def main(argv: Optional[list[str]] = None) -> None:
             _signals.restore(saved)
 
 
-def _interrupted() -> None:
+def _interrupted(exc: Optional[BaseException] = None) -> None:
     from . import _signals
     from .outputs import abort_all
 
     _signals.ignore_signals()
     abort_all()
-    click.echo("interrupted: inconclusive", err=True)
+    detail = ""
+    seen = 0
+    while exc is not None and seen < 10:  # click wraps the interrupt in Abort; the plan's summary is its cause
+        if type(exc).__name__ == "OutputsInterrupted":
+            detail = str(exc)
+            break
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    click.echo(f"interrupted: inconclusive ({detail})" if detail else "interrupted: inconclusive", err=True)
     sys.exit(3)
 
 
@@ -589,8 +596,8 @@ def _main(argv: Optional[list[str]] = None) -> None:
     except click.ClickException as exc:
         click.echo(f"error: {exc.format_message()}", err=True)
         sys.exit(EXIT_BAD_INPUT)
-    except (click.exceptions.Abort, KeyboardInterrupt):
-        _interrupted()
+    except (click.exceptions.Abort, KeyboardInterrupt) as exc:
+        _interrupted(exc)
     except InputError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(EXIT_BAD_INPUT)
@@ -598,7 +605,7 @@ def _main(argv: Optional[list[str]] = None) -> None:
         from ._signals import is_interrupt
 
         if is_interrupt(exc):  # an interrupt a C extension reported as its own error
-            _interrupted()
+            _interrupted(exc)
         if debug:
             traceback.print_exc()
         click.echo(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for a traceback)", err=True)

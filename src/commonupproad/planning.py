@@ -247,8 +247,12 @@ def run_plan(
         result = choose_planner(inputs, limits).plan(inputs.task)
         for phase, secs in result.seconds.items():
             progress.add(phase, secs)
-        outputs, validation, notes = write_outputs(inputs, result, out, gif=gif, validate=validate, plots=plots,
-                                                   progress=progress, prepared=prepared, mp4=mp4, fan=fan)
+        try:
+            outputs, validation, notes = write_outputs(inputs, result, out, gif=gif, validate=validate,
+                                                       plots=plots, progress=progress, prepared=prepared, mp4=mp4,
+                                                       fan=fan)
+        except KeyboardInterrupt as exc:  # the plan was found; its files were not all written: none appear
+            raise OutputsInterrupted(_interrupted_summary(result, progress.seconds)) from exc
     finally:
         if prepared is not None:
             prepared.close()
@@ -258,6 +262,21 @@ def run_plan(
     write_report(report, out, transaction)
     transaction.commit()
     return report
+
+
+class OutputsInterrupted(KeyboardInterrupt):
+    """An interrupt while a found plan's files were written: the run is inconclusive (none of its files
+    appear) and the message says what the planner had found and how long each phase took."""
+
+
+def _interrupted_summary(result: PlanResult, seconds: dict) -> str:
+    stats = result.stats or {}
+    parts = [f"the {result.planner} planner's verdict was {result.verdict} before its files were all written"]
+    for key in ("states", "transitions"):
+        if isinstance(stats.get(key), (int, float)):
+            parts.append(f"{stats[key]} {key}")
+    phases = ", ".join(f"{k} {v:.2f} s" for k, v in seconds.items() if isinstance(v, (int, float)))
+    return "; ".join(parts) + (f"; {phases}" if phases else "")
 
 
 def write_outputs(inputs: PlanInputs, result: PlanResult, out: Path, gif: bool = True, validate: bool = True,

@@ -93,3 +93,20 @@ def test_verify_refuses_a_time_limit_that_is_not_a_positive_number(network, limi
 def test_verify_names_a_directory_given_as_query_file(network, tmp_path):
     out = run_cli(["uppaal", "verify", str(network), str(tmp_path)])
     assert out.clean_error and "not a file" in out.stderr, out
+
+
+def test_an_interrupt_while_the_files_are_written_reports_the_plan_found(tmp_path, monkeypatch):
+    import commonupproad.planning as planning
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(planning, "export_game", interrupted)
+    out_dir = tmp_path / "out"
+    out = run_cli(["plan", "--demo", "--out", str(out_dir), "--preset", "unicycle", "--horizon", "4",
+                   "--period-steps", "8", "--planner", "single", "--no-gif", "--no-plots", "--no-validate",
+                   "--quiet"])
+    lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
+    assert out.code == 3 and len(lines) == 1, out
+    assert lines[0].startswith("interrupted: inconclusive (the single planner's verdict was ") and "states" in lines[0]
+    assert not (out_dir / "report.json").exists() and not (out_dir / "solution.xml").exists()

@@ -9,6 +9,7 @@ from typing import Optional
 import numpy as np
 import shapely
 from commonroad.common.file_reader import CommonRoadFileReader
+from commonroad.common.reader.file_reader_xml import XMLFileReader
 from commonroad.common.util import AngleInterval as CrAngleInterval
 from commonroad.common.util import Interval as CrInterval
 from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
@@ -46,6 +47,18 @@ from .validate import ScenarioError, check_lanelet_network, check_task, check_xm
 
 
 # -------------------------------------------------------------------- file level
+class _ParsedXMLReader(XMLFileReader):
+    """commonroad-io's XML reader (what ``CommonRoadFileReader`` uses for a ``.xml`` file) on the element tree
+    :func:`read_scenario` has already parsed for its own checks, so the file is parsed once, not twice."""
+
+    def __init__(self, path: Path, tree: ET.ElementTree):
+        super().__init__(str(path))
+        self._parsed = tree
+
+    def _parse_file(self):
+        self._tree = self._parsed
+
+
 def read_scenario(path: str | Path) -> tuple[Scenario, PlanningProblemSet]:
     """Open a CommonRoad file with commonroad-io after checking it is one."""
     p = Path(path)
@@ -54,7 +67,8 @@ def read_scenario(path: str | Path) -> tuple[Scenario, PlanningProblemSet]:
     if not p.is_file():
         raise ScenarioError(f"scenario path is not a file: {p}")
     try:
-        root = ET.parse(p).getroot()
+        tree = ET.parse(p)
+        root = tree.getroot()
     except ET.ParseError as exc:
         raise ScenarioError(f"{p}: not an XML file ({exc})") from None
     except OSError as exc:
@@ -64,7 +78,8 @@ def read_scenario(path: str | Path) -> tuple[Scenario, PlanningProblemSet]:
     check_xml(root, p)
     try:
         with quiet_commonroad():
-            return CommonRoadFileReader(str(p)).open()
+            reader = _ParsedXMLReader(p, tree) if p.suffix == ".xml" else CommonRoadFileReader(str(p))
+            return reader.open()
     except Exception as exc:  # commonroad-io raises anything from AssertionError to KeyError
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ScenarioError(f"{p}: commonroad-io cannot read this scenario: {type(exc).__name__}: {msg}") from None

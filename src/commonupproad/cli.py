@@ -172,7 +172,7 @@ def _json_safe(value):
 @cli.command()
 @click.argument("scenario", required=False, type=click.Path(path_type=Path))
 @click.option("--demo", is_flag=True, help="Plan on a demo scenario authored by the project.")
-@click.option("--demo-name", default=None, help="Which demo (overtake, tjunction); implies --demo.")
+@click.option("--demo-name", default=None, help="Which demo (overtake, tjunction, crossing); implies --demo.")
 @click.option("--out", "out", default="plan-out", show_default=True, type=click.Path(path_type=Path),
               help="Directory for scenario_with_plan.xml, solution.xml, plan.gif, report.json.")
 @click.option("--planning-problem", "planning_problem", type=int, default=None,
@@ -298,7 +298,7 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
 @cli.command()
 @click.argument("scenario", required=False, type=click.Path(path_type=Path))
 @click.argument("query_text", required=False, metavar="[QUERY]")
-@click.option("--demo-name", default=None, help="Use a demo scenario (overtake, tjunction) instead of SCENARIO.")
+@click.option("--demo-name", default=None, help="Use a demo scenario (overtake, tjunction, crossing) instead of SCENARIO.")
 @click.option("-q", "--query", "queries", multiple=True, help="A UPPAAL query (repeatable; as QUERY).")
 @click.option("--queries", "--file", "query_file", type=click.Path(path_type=Path), default=None,
               help="A verifyta .q file (one query per line; strategies are named and reused).")
@@ -384,7 +384,7 @@ def query(scenario: Optional[Path], query_text: Optional[str], demo_name: Option
 
 @cli.command()
 @click.argument("scenario", required=False, type=click.Path(path_type=Path))
-@click.option("--demo-name", default=None, help="Use a demo scenario (overtake, tjunction) instead of SCENARIO.")
+@click.option("--demo-name", default=None, help="Use a demo scenario (overtake, tjunction, crossing) instead of SCENARIO.")
 @click.option("--out", "out", required=True, type=click.Path(path_type=Path),
               help="The UPPAAL model to write (model.xml); its queries go next to it (model.q).")
 @click.option("--planning-problem", "planning_problem", type=int, default=None, help="Planning problem id.")

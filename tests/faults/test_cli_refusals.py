@@ -110,3 +110,11 @@ def test_an_interrupt_while_the_files_are_written_reports_the_plan_found(tmp_pat
     assert out.code == 3 and len(lines) == 1, out
     assert lines[0].startswith("interrupted: inconclusive (the single planner's verdict was ") and "states" in lines[0]
     assert not (out_dir / "report.json").exists() and not (out_dir / "solution.xml").exists()
+
+
+def test_python_dash_m_runs_the_command_line():
+    import subprocess
+
+    done = subprocess.run([sys.executable, "-m", "commonupproad", "plan", "--margin", "-1", "--demo", "--quiet"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2 and done.stderr.strip().startswith("error: safety margin"), done

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import sys
 import time
 import traceback
@@ -410,9 +411,13 @@ def convert(scenario: Optional[Path], demo_name: Optional[str], out: Path, plann
         _fail(f"--out {out} is a directory; name the model file to write (model.xml)")
     if not out.parent.is_dir():
         _fail(f"--out directory {out.parent} does not exist")
+    q_path = out.with_suffix(".q")
+    if scenario is not None and Path(scenario).is_file():
+        for target in (out, q_path):  # the same file by inode, links included
+            if target.exists() and os.path.samefile(scenario, target):
+                _fail(f"--out would write {target} over the input scenario {scenario}; choose another --out")
     game = build_game(scenario, demo_name, planning_problem, preset, horizon, period_steps, opponents,
                       collision=collision, time=time_mode)
-    q_path = out.with_suffix(".q")
     export_uppaal(game, out, q_path)
     click.echo(f"wrote {out} and {q_path}")
     return 0

@@ -3,6 +3,7 @@ the scenario, and verify's time limit and query path. Each gives one line on std
 inputs are left as they were."""
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -118,3 +119,20 @@ def test_python_dash_m_runs_the_command_line():
     done = subprocess.run([sys.executable, "-m", "commonupproad", "plan", "--margin", "-1", "--demo", "--quiet"],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 2 and done.stderr.strip().startswith("error: safety margin"), done
+
+
+@pytest.mark.parametrize("target", ["same", "queries", "hard link"])
+def test_convert_never_writes_over_its_input(scenario, tmp_path, target):
+    before = scenario.read_bytes()
+    if target == "same":
+        out_path = scenario
+    elif target == "queries":  # model.q beside --out model.xml is the scenario
+        out_path = scenario.with_suffix(".xml")
+        scenario = scenario.rename(tmp_path / "scenario.q")
+        out_path = tmp_path / "scenario.xml"
+    else:
+        out_path = tmp_path / "linked.xml"
+        os.link(scenario, out_path)
+    out = run_cli(["convert", str(scenario), "--out", str(out_path)])
+    assert out.clean_error and "over the input scenario" in out.stderr, out
+    assert scenario.read_bytes() == before

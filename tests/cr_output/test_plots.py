@@ -139,6 +139,9 @@ def test_report_md(demo_dir, tmp_path):
     # a short game: every section of the report (the checker's verdicts too) without the full demo's search
     report = run_plan(demo_dir["overtake"], tmp_path / "out", options=DEMOS["overtake"].options().with_(horizon=5),
                       gif=False, planner="single")
+    # fan.gif is written only when asked for: this run did not ask (test_fan_gif_is_written_only_when_asked_for)
+    assert "heatmap" in report.outputs and "fan" not in report.outputs
+    assert not (tmp_path / "out" / "fan.gif").exists()
     images = {"overview": "overview.png", "speed and steering": "img/profile.png"}
     path = write_report_md(report.to_dict(), tmp_path / "out" / "report.md", images)
     text = path.read_text()
@@ -166,11 +169,8 @@ def test_report_md(demo_dir, tmp_path):
 def test_fan_gif_is_written_only_when_asked_for(demo_dir, tmp_path):
     from commonupproad.planning import run_plan
 
+    # the run that does not ask (the same demo, horizon and outputs but for the fan) is test_report_md's
     options = DEMOS["overtake"].options().with_(horizon=5)
-    plain = run_plan(demo_dir["overtake"], tmp_path / "plain", options=options, gif=False, validate=False,
-                     planner="single")
-    assert "heatmap" in plain.outputs and "fan" not in plain.outputs
-    assert not (tmp_path / "plain" / "fan.gif").exists()
     asked = run_plan(demo_dir["overtake"], tmp_path / "asked", options=options, gif=False, validate=False,
                      planner="single", fan=True)
     with Image.open(asked.outputs["fan"]) as im:

@@ -264,6 +264,7 @@ def _serve(conn, parent_end, scenario, problems, road_boundary: str, time_limit:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            _defer_pyplot()  # the checker imports it without drawing: not in this process, unless used
             from commonroad_dc.feasibility import solution_checker  # noqa: F401  (the slow part, done early)
 
             triangle_available()
@@ -288,6 +289,35 @@ def _serve(conn, parent_end, scenario, problems, road_boundary: str, time_limit:
             pass
     finally:
         os._exit(0)  # skip the checker's noisy interpreter shutdown
+
+
+class _DeferredModule(__import__("types").ModuleType):
+    """A module in ``sys.modules`` until first used: an import binds it, any attribute but a dunder imports
+    the real module (replacing this one) and is read from it."""
+
+    __deferred__ = True
+
+    def __getattr__(self, name: str):
+        if name.startswith("__") and name.endswith("__"):
+            raise AttributeError(name)
+        import importlib
+        import sys
+
+        real = sys.modules.get(self.__name__)
+        if real is None or getattr(real, "__deferred__", False):
+            sys.modules.pop(self.__name__, None)
+            real = importlib.import_module(self.__name__)
+        return getattr(real, name)
+
+
+def _defer_pyplot() -> None:
+    """matplotlib.pyplot as a :class:`_DeferredModule` in the checker's process (not yet imported there): the
+    drivability checker's collision module imports it at its top without using it (about 0.5 CPU-s); the
+    checks draw nothing, and should anything use it, it is imported then."""
+    import sys
+
+    if "matplotlib.pyplot" not in sys.modules:
+        sys.modules["matplotlib.pyplot"] = _DeferredModule("matplotlib.pyplot")
 
 
 def boundary_construction_loops(lanelet_network) -> "tuple[int, int] | None":

@@ -127,7 +127,6 @@ def test_convert_never_writes_over_its_input(scenario, tmp_path, target):
     if target == "same":
         out_path = scenario
     elif target == "queries":  # model.q beside --out model.xml is the scenario
-        out_path = scenario.with_suffix(".xml")
         scenario = scenario.rename(tmp_path / "scenario.q")
         out_path = tmp_path / "scenario.xml"
     else:
@@ -136,3 +135,10 @@ def test_convert_never_writes_over_its_input(scenario, tmp_path, target):
     out = run_cli(["convert", str(scenario), "--out", str(out_path)])
     assert out.clean_error and "over the input scenario" in out.stderr, out
     assert scenario.read_bytes() == before
+
+
+def test_a_scenario_of_an_unsupported_version_is_named_without_the_reader_internals(scenario):
+    scenario.write_text(scenario.read_text().replace('commonRoadVersion="2020a"', 'commonRoadVersion="1999a"'))
+    out = run_cli(["info", str(scenario)])
+    assert out.clean_error and "not supported" in out.stderr and "1999a" in out.stderr, out
+    assert "AssertionError" not in out.stderr and "<CommonRoadFileReader" not in out.stderr

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Optional
@@ -82,7 +83,9 @@ def read_scenario(path: str | Path) -> tuple[Scenario, PlanningProblemSet]:
             return reader.open()
     except Exception as exc:  # commonroad-io raises anything from AssertionError to KeyError
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ScenarioError(f"{p}: commonroad-io cannot read this scenario: {type(exc).__name__}: {msg}") from None
+        msg = re.sub(r"^<[\w./]+>:\s*", "", msg)  # commonroad-io's "<Reader/method>: " prefix
+        kind = "" if isinstance(exc, AssertionError) and msg else f"{type(exc).__name__}: "  # its checks assert
+        raise ScenarioError(f"{p}: commonroad-io cannot read this scenario: {kind}{msg}") from None
 
 
 def load_task(

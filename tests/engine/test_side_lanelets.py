@@ -33,6 +33,16 @@ def _in_side_lanelet(path, trajectory) -> bool:
 
 
 @pytest.mark.parametrize("kind", [LaneletType.PARKING, LaneletType.SHOULDER])
+def test_route_enters_a_side_lanelet_of_either_type_from_its_neighbour(tmp_path, kind):
+    """The route's lanelet sequence enters the side lanelet from its neighbour (not by successors), whether the
+    side lanelet is a parking lanelet or a shoulder (the route planner's lanelet types)."""
+    path = side_lanelet_road(tmp_path / "side.xml", linked=True, side_type=kind)
+    route = route_for_file(path, task=load_task(path))
+    assert route.lanelet_ids == (100, 102, 200) and route.goal_s is not None
+
+
+# the planner sees the same route and road for both types (above): the shoulder's plan is the slow suite's
+@pytest.mark.parametrize("kind", [LaneletType.PARKING, pytest.param(LaneletType.SHOULDER, marks=pytest.mark.slow)])
 def test_route_changes_lanes_into_a_side_lanelet(tmp_path, kind):
     """The route's lanelet sequence enters the side lanelet from its neighbour (not by successors), and the plan
     parks in it: CommonRoad's checker accepts the solution."""

@@ -57,15 +57,26 @@ def _solution(directory: Path):
     return re.sub(r' date="[^"]*"', "", path.read_text()) if path.exists() else None
 
 
+class _PlannedInProcess(dict):
+    """task id -> (row, solution) of the task planned in this process, without a worker (a warm ``plan``);
+    each task is planned when its row is first looked up (the default suite asks for horizon 2 only)."""
+
+    def __init__(self, tasks, out: Path):
+        super().__init__()
+        self._tasks, self._out = {t.task_id: t for t in tasks}, out
+
+    def __missing__(self, task_id: str):
+        (row,) = csv_rows([plan_in_process(self._tasks[task_id], self._out / task_id)])
+        self[task_id] = ({k: v for k, v in row.items() if k not in TIMING_COLUMNS}, _solution(self._out / task_id))
+        return self[task_id]
+
+
 @pytest.fixture(scope="module")
 def in_process(scenarios, tmp_path_factory) -> dict:
     """The reference: the tasks of horizons 2 and 3 planned in this process, without a worker (a warm ``plan``):
     task id -> (row, solution)."""
     tasks, _ = make_tasks([scenarios], settings_grid(UNICYCLE, {"horizon": [2, 3]}))
-    out = tmp_path_factory.mktemp("in-process")
-    rows = csv_rows([plan_in_process(t, out / t.task_id) for t in tasks])
-    return {r["task_id"]: ({k: v for k, v in r.items() if k not in TIMING_COLUMNS}, _solution(out / r["task_id"]))
-            for r in rows}
+    return _PlannedInProcess(tasks, tmp_path_factory.mktemp("in-process"))
 
 
 def _assert_as_in_process(out: Path, in_process: dict, ignore=()) -> None:
@@ -192,7 +203,8 @@ def _assert_only_the_killed_task_retried(tasks, outcome, killed) -> None:
 
 
 def test_a_killed_worker_is_replaced_and_its_task_retried(scenarios, in_process, tmp_path):
-    tasks, _ = make_tasks([scenarios], settings_grid(UNICYCLE, {"horizon": [3, 2]}))
+    # two tasks: the killed one and a bystander (four, of horizons 3 and 2, on two workers: the slow test below)
+    tasks, _ = make_tasks([scenarios], settings_grid(UNICYCLE, {"horizon": [2]}))
     outcome, killed = _run_killing_one_worker(tasks, tmp_path / "out", ProcessPool(1))
     _assert_only_the_killed_task_retried(tasks, outcome, killed)
     if all(r["status"] == "ok" for r in outcome.records):  # a retry on a fresh worker: the rows of a warm plan

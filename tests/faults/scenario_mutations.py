@@ -8,9 +8,11 @@ benchmarks/fuzz.py.
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import json
 import math
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -79,6 +81,53 @@ def sample_fields(fields: list[Field], per_kind: int = 2) -> list[Field]:
 
 
 def mutate(path: Path, field: Field, value: str, out: Path) -> Path:
+    """The document of ``path`` with ``field`` set to ``value``, written to ``out``: the bytes
+    :func:`mutate_by_tree` writes, joined from the document serialized once per file (the fuzz writes hundreds
+    of mutants of one file)."""
+    if field.index < 0:
+        return mutate_by_tree(path, field, value, out)
+    pieces, slots = _serialized(str(path), *_stamp(path))
+    chunks = list(pieces)
+    chunks[slots[field.index]] = _escape_text(value)
+    out.write_bytes("".join(chunks).encode("utf-8"))
+    return out
+
+
+def _stamp(path: Path) -> tuple[int, int]:
+    st = Path(path).stat()
+    return st.st_mtime_ns, st.st_size
+
+
+def _escape_text(text: str) -> str:
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")  # as ElementTree writes text
+
+
+@functools.lru_cache(maxsize=8)
+def _serialized(path: str, _mtime_ns: int, _size: int) -> tuple[tuple[str, ...], dict[int, int]]:
+    """The document as ElementTree writes it, split around the text of every numeric element: (pieces, element
+    index -> position of its text among the pieces)."""
+    tree = ET.parse(path)
+    originals = {}
+    for i, el in enumerate(tree.getroot().iter()):
+        if len(el) == 0 and _is_number(el.text):
+            originals[i] = el.text
+            el.text = f"@@field{i}@@"
+    buf = io.BytesIO()
+    tree.write(buf, encoding="utf-8", xml_declaration=True)
+    parts = re.split(r"@@field(\d+)@@", buf.getvalue().decode("utf-8"))
+    pieces, slots = [], {}
+    for k, part in enumerate(parts):
+        if k % 2:
+            slots[int(part)] = len(pieces)
+            pieces.append(_escape_text(originals[int(part)]))
+        else:
+            pieces.append(part)
+    assert len(slots) == len(originals)
+    return tuple(pieces), slots
+
+
+def mutate_by_tree(path: Path, field: Field, value: str, out: Path) -> Path:
+    """:func:`mutate` the plain way: parse, set the one field, write."""
     tree = ET.parse(path)
     root = tree.getroot()
     if field.index < 0:

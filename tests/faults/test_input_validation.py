@@ -13,8 +13,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).parent))
-from scenario_mutations import (HOSTILE_VALUES, NON_FINITE_OR_HUGE, classify, mutate, numeric_fields,  # noqa: E402
-                                query_args, run_cli, sample_fields, verdicts)
+from scenario_mutations import (HOSTILE_VALUES, NON_FINITE_OR_HUGE, classify, mutate, mutate_by_tree,  # noqa: E402
+                                numeric_fields, query_args, run_cli, sample_fields, verdicts)
 
 SHARED_SMALL = "ZAM_Over-1_1.xml"
 
@@ -58,6 +58,8 @@ def test_any_numeric_field_rejects_non_finite_values(demo_dir, tmp_path, index, 
     fields = numeric_fields(demo_dir["overtake"])
     f = fields[index % len(fields)]
     mutant = mutate(demo_dir["overtake"], f, value, tmp_path / f"m{index}.xml")
+    plain = mutate_by_tree(demo_dir["overtake"], f, value, tmp_path / f"t{index}.xml")
+    assert mutant.read_bytes() == plain.read_bytes()  # the once-serialized document is the parsed-and-written one
     if value in NON_FINITE_OR_HUGE or value == "-1e300":
         with pytest.raises(InputError) as err:
             load_task(mutant)

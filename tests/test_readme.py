@@ -41,6 +41,27 @@ def test_readme_output_table_names_what_plan_writes():
     table = text[text.index("`plan --demo` writes"):text.index("## User guide")]
     names = set(re.findall(r"`([\w.-]+\.(?:xml|gif|mp4|png|json|npz|md|q))`", table))
     known = {v for k, v in vars(planning).items() if k.endswith("_FILE") and isinstance(v, str)}
-    names.discard("ZAM_CUROvertake-1_1_T-1.xml")
+    from commonupproad.outputs import MANIFEST
+
+    known.add(MANIFEST)
+    names = {n for n in names if not n.startswith("ZAM_CUR")}  # the demo scenarios, written by --demo
     assert names <= known, names - known
     assert {"strategy_safe.npz", "strategy_safe.json", "report.json"} <= names
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("demo, one_horizon", [("tjunction", True), ("crossing", False)])
+def test_demos_write_what_the_output_table_says(tmp_path, demo, one_horizon):
+    """The T-junction demo is solved in one horizon (heatmap, strategy table and tree); the crossing demo by the
+    receding planner (no strategy files, model.xml of its first horizon)."""
+    out = tmp_path / "out"
+    done = subprocess.run([sys.executable, "-m", "commonupproad", "plan", "--demo-name", demo, "--out", str(out),
+                           "--quiet", "--no-validate"], capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    written = {p.name for p in out.iterdir()}
+    common = {"scenario_with_plan.xml", "solution.xml", "plan.gif", "overview.png", "profile.png", "model.xml",
+              "model.q", "report.json", "report.md"}
+    strategy = {"heatmap.png", "strategy_safe.npz", "strategy_safe.json"}
+    assert common <= written, common - written
+    assert (strategy <= written) if one_horizon else not (strategy & written), written
+    assert {n for n in written - common - strategy if not n.startswith("ZAM_CUR")} == {".commonupproad-run.json"}

@@ -142,3 +142,12 @@ def test_a_scenario_of_an_unsupported_version_is_named_without_the_reader_intern
     out = run_cli(["info", str(scenario)])
     assert out.clean_error and "not supported" in out.stderr and "1999a" in out.stderr, out
     assert "AssertionError" not in out.stderr and "<CommonRoadFileReader" not in out.stderr
+
+
+@pytest.mark.parametrize("command", [["critical", "--count", "1", "--time-limit"], ["batch", "--task-timeout"]])
+@pytest.mark.parametrize("limit", ["inf", "nan", "0"])
+def test_critical_and_batch_refuse_a_time_limit_that_is_not_a_positive_number(scenario, tmp_path, command, limit):
+    out_dir = tmp_path / "out"
+    out = run_cli([command[0], str(scenario), "--out", str(out_dir), *command[1:], limit])
+    assert out.clean_error and "positive number of seconds" in out.stderr, out
+    assert not out_dir.exists() or not any(out_dir.iterdir())

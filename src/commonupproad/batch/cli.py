@@ -110,8 +110,8 @@ def batch(inputs, out, jobs, scheduler, cluster, first, planning_problems, prese
 
     if jobs is not None and jobs < 1:
         raise InputError(f"--jobs must be at least 1 (got {jobs})")
-    if task_timeout is not None and not task_timeout > 0:
-        raise InputError(f"--task-timeout must be positive (got {task_timeout})")
+    if task_timeout is not None and not 0 < task_timeout < float("inf"):
+        raise InputError(f"--task-timeout must be a positive number of seconds (got {task_timeout})")
     if memory_limit is not None and not memory_limit > 0:
         raise InputError(f"--memory-limit must be positive (got {memory_limit})")
     if (gif or plots) and keep != "all":

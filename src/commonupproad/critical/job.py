@@ -61,8 +61,8 @@ class CriticalOptions:
             raise InputError(f"--opponents must be at least 1 (got {self.opponents})")
         if self.budget < 1:
             raise InputError(f"--budget must be at least 1 (got {self.budget})")
-        if not self.time_limit > 0:
-            raise InputError(f"--time-limit must be positive (got {self.time_limit})")
+        if not 0 < self.time_limit < math.inf:
+            raise InputError(f"--time-limit must be a positive number of seconds (got {self.time_limit})")
         if not 1 <= self.room.horizon <= 5:
             raise InputError(f"--horizon must be in 1..5 periods (got {self.room.horizon})")
         self.bounds.validate()

@@ -151,3 +151,8 @@ def test_critical_and_batch_refuse_a_time_limit_that_is_not_a_positive_number(sc
     out = run_cli([command[0], str(scenario), "--out", str(out_dir), *command[1:], limit])
     assert out.clean_error and "positive number of seconds" in out.stderr, out
     assert not out_dir.exists() or not any(out_dir.iterdir())
+
+
+def test_a_period_longer_than_any_horizon_is_refused_before_the_scenario_loads(scenario, tmp_path):
+    out = run_cli(["plan", str(scenario), "--out", str(tmp_path / "out"), "--period-steps", "9999999999999"])
+    assert out.clean_error and "more than" in out.stderr, out  # one line: not even the load phase's

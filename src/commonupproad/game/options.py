@@ -68,6 +68,8 @@ class GameOptions:
                 raise InputError(f"continuous time checking {why}")
         if self.period_steps < 1:
             raise InputError(f"period must be at least one time step (got {self.period_steps})")
+        if self.period_steps > MAX_TIME_STEPS:
+            raise InputError(f"period of {self.period_steps} time steps: more than {MAX_TIME_STEPS} time steps")
         if self.horizon is not None and self.horizon < 1:
             raise InputError(f"horizon must be at least 1 (got {self.horizon})")
         if self.horizon is not None and self.horizon * self.period_steps > MAX_TIME_STEPS:

@@ -38,6 +38,8 @@ def test_every_exception_class_of_the_package_derives_from_error():
                 continue
             if cls.__name__.startswith("_"):  # private control flow, never leaves its module
                 continue
+            if issubclass(cls, KeyboardInterrupt):  # an interrupt, not an error: `except Exception` must not catch it
+                continue
             seen.append(cls)
             assert issubclass(cls, Error), f"{module.__name__}.{cls.__name__} does not derive from Error"
     assert len(seen) >= 10

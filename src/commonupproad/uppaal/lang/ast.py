@@ -1,9 +1,16 @@
-"""Syntax tree of UPPAAL declarations, statements and expressions."""
+"""Syntax tree of UPPAAL declarations, statements, expressions and the state properties of queries.
+
+One tree for all of them: the parser builds it, the checker (:mod:`.checker`) fills each expression's
+``type`` once (a :class:`~.types.Type`: int with its range, bool, double, clock, channel, array and struct
+shapes, a function's return type), and the evaluator and the query layers read those types.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Optional
+from dataclasses import dataclass, field, fields, is_dataclass
+from typing import Any, Iterator, Optional
+
+from .types import Type
 
 
 @dataclass
@@ -20,6 +27,8 @@ class Expr(Node):
     op: str = ""
     args: list = field(default_factory=list)
     value: Any = None
+    #: the expression's type, set once by the checker (None until the expression has been checked)
+    type: Optional[Type] = field(default=None, compare=False, repr=False)
 
 
 @dataclass
@@ -84,3 +93,22 @@ class Stmt(Node):
     expr: Optional[Expr] = None
     body: list = field(default_factory=list)
     extra: Any = None
+
+
+def iter_exprs(node) -> Iterator[Expr]:
+    """Every expression in ``node`` (a declaration, statement, expression, or a list or tuple of them),
+    parents before their children."""
+    stack = [node]
+    while stack:
+        n = stack.pop()
+        if isinstance(n, Expr):
+            yield n
+        if isinstance(n, (list, tuple)):
+            stack.extend(reversed(n))
+        elif is_dataclass(n) and not isinstance(n, type):
+            if isinstance(n, Expr):
+                stack.extend(reversed(n.args))
+                if isinstance(n.value, tuple):  # a quantifier's bound variable: (name, TypeSpec, line, col)
+                    stack.append(n.value)
+            else:
+                stack.extend(reversed([getattr(n, f.name) for f in fields(n)]))

@@ -8,7 +8,7 @@ from typing import Optional
 
 from ...errors import InputError
 from . import parser as P
-from .ast import Expr, FuncDecl, Instantiation, Stmt, SystemDecl, TypeSpec, TypedefDecl, VarDecl
+from .ast import Expr, FuncDecl, Instantiation, Stmt, SystemDecl, TypeSpec, TypedefDecl, VarDecl, iter_exprs
 from .model import Model, ModelXmlError, Template, read_model
 from .types import (BOOL, DOUBLE, ERROR, INT, INTLIKE, NUMERIC, RATE, STRING, VOID, Scope,
                     Symbol, Type, assignable, builtin_scope, describe, same_type)
@@ -41,9 +41,46 @@ class Diagnostic:
         return f"{self.severity}: {self.where}{pos}: {self.message}"
 
 
+@dataclass(frozen=True)
+class CheckedTemplate:
+    """One template's syntax trees after checking: every expression in them carries its type."""
+
+    name: str
+    parameters: tuple  # VarDecl
+    declarations: tuple  # VarDecl, TypedefDecl, FuncDecl
+    #: (element id, label kind, tree): an invariant, guard or probability is an Expr, an assignment a list
+    #: of Expr, a synchronisation (channel Expr, "!" or "?"), a select a list of (name, TypeSpec, line, col)
+    labels: tuple
+    locations: tuple  # location names (ids where unnamed)
+    scope: Scope = field(repr=False)
+
+
+@dataclass(frozen=True)
+class CheckedModel:
+    """A model's syntax trees as the checker typed them, and the scopes it typed them in."""
+
+    declarations: tuple
+    templates: tuple  # CheckedTemplate
+    system: tuple  # the system declaration: variables, instantiations and the system line
+    processes: tuple  # (process name, template name) for each name a query may use
+    scope: Scope = field(repr=False)  # the global scope
+
+    def template(self, name: str) -> Optional[CheckedTemplate]:
+        return next((t for t in self.templates if t.name == name), None)
+
+    def exprs(self):
+        """Every expression of the model (declarations, function bodies and labels)."""
+        yield from iter_exprs(list(self.declarations))
+        for t in self.templates:
+            yield from iter_exprs([list(t.parameters), list(t.declarations), [lb[2] for lb in t.labels]])
+        yield from iter_exprs(list(self.system))
+
+
 @dataclass
 class CheckResult:
     diagnostics: list = field(default_factory=list)
+    #: the typed syntax trees (None when the document could not be read)
+    model: Optional[CheckedModel] = None
 
     @property
     def errors(self) -> list:
@@ -77,7 +114,7 @@ def check_model(source) -> CheckResult:
         res.diagnostics.append(Diagnostic("error", "XML document", 0, 0,
                                           f"cannot read model: {e.strerror or e}"))
         return res
-    Checker(res.diagnostics).check(model)
+    res.model = Checker(res.diagnostics).check(model)
     if model.source is not None:
         res.diagnostics[:] = [_locate(d, model) for d in res.diagnostics]
     return res
@@ -172,39 +209,42 @@ class Checker:
         self.diags.append(Diagnostic("error", self.where, e.line, e.col, f"syntax error: {e.message}"))
 
     # -- driver ------------------------------------------------------------------------
-    def check(self, m: Model) -> None:
+    def check(self, m: Model) -> CheckedModel:
         self.where = "global declaration"
-        self.check_decl_text(m.declaration, self.global_scope)
+        declarations = self.check_decl_text(m.declaration, self.global_scope)
         global_types = set(self.type_names)
 
         templates: dict[str, tuple[Template, list]] = {}
+        checked = []
         for t in m.templates:
             self.where = f"template {t.name or '?'}"
             if not t.name:
                 self.error(None, "template has no name")
             elif t.name in templates:
                 self.error(None, f"duplicate template name '{t.name}'")
-            params = self.check_template(t, global_types)
+            params, ct = self.check_template(t, global_types)
             templates.setdefault(t.name, (t, params))
+            checked.append(ct)
 
         self.type_names = set(global_types)
         self.where = "system declaration"
-        self.check_system(m.system, templates)
+        system, processes = self.check_system(m.system, templates)
+        return CheckedModel(tuple(declarations), tuple(checked), tuple(system), tuple(processes),
+                            self.global_scope)
 
     def check_decl_text(self, text: str, scope: Scope, system: bool = False) -> list:
+        """The declarations of ``text``, declared into ``scope`` (instantiations and system lines are only
+        returned)."""
         try:
             decls, names = P.parse_declarations(text, self.type_names, system=system)
         except P.ParseError as e:
             self.syntax(e)
             return []
         self.type_names = set(names)
-        out = []
         for d in decls:
-            if isinstance(d, (Instantiation, SystemDecl)):
-                out.append(d)
-            else:
+            if not isinstance(d, (Instantiation, SystemDecl)):
                 self.declare(d, scope)
-        return out
+        return decls
 
     # -- declarations ---------------------------------------------------------------------
     def declare(self, d, scope: Scope, is_param: bool = False) -> None:
@@ -330,6 +370,7 @@ class Checker:
 
     def check_init(self, target: Type, init: Expr, scope: Scope, name: str) -> None:
         if init.kind == "initlist":
+            init.type = target
             if target.kind == "array":
                 if target.size is not None and len(init.args) > target.size:
                     self.error(init, f"too many initialisers for '{name}': array of size {target.size} "
@@ -474,7 +515,12 @@ class Checker:
         return t
 
     def typed(self, e: Expr, scope: Scope) -> tuple[Type, bool]:
-        """(type, is_lvalue) of ``e``; reports problems and returns ERROR on failure."""
+        """(type, is_lvalue) of ``e``, stored as ``e.type``; reports problems and returns ERROR on failure."""
+        t, lv = self._typed(e, scope)
+        e.type = t
+        return t, lv
+
+    def _typed(self, e: Expr, scope: Scope) -> tuple[Type, bool]:
         k = e.kind
         if k == "int":
             return INT, False
@@ -730,7 +776,7 @@ class Checker:
                               f"needs {describe(pt)}")
 
     # -- templates ------------------------------------------------------------------------------
-    def check_template(self, t: Template, global_types: set) -> list:
+    def check_template(self, t: Template, global_types: set) -> tuple[list, CheckedTemplate]:
         tname = t.name or "?"
         self.type_names = set(global_types)
         scope = Scope(self.global_scope, tname)
@@ -745,7 +791,8 @@ class Checker:
             sym = self.declare_var(p, scope, is_param=True)
             params.append((p.name, sym.type, p.ref))
         self.where = f"template {tname}, declaration"
-        self.check_decl_text(t.declaration, scope)
+        declarations = self.check_decl_text(t.declaration, scope)
+        labels = []
 
         self.where = f"template {tname}"
         ids: dict[str, object] = {}
@@ -777,7 +824,9 @@ class Checker:
                 self.error(None, "location is both urgent and committed")
             for lb in loc.labels:
                 self.where = f"template {tname}, {label}, {lb.kind}"
-                self.check_label(lb.kind, lb.text, scope, on_location=True)
+                tree = self.check_label(lb.kind, lb.text, scope, on_location=True)
+                if tree is not None:
+                    labels.append((loc.id, lb.kind, tree))
         for tr in t.transitions:
             place = f"template {tname}, transition {tr.id}"
             self.where = place
@@ -795,13 +844,18 @@ class Checker:
                     self.error(None, f"transition has more than one {kd} label")
             for lb in ordered:
                 self.where = f"{place}, {lb.kind}"
-                self.check_label(lb.kind, lb.text, escope, on_location=False)
-        return params
+                tree = self.check_label(lb.kind, lb.text, escope, on_location=False)
+                if tree is not None:
+                    labels.append((tr.id, lb.kind, tree))
+        locations = tuple(loc.name or loc.id for loc in t.locations)
+        return params, CheckedTemplate(tname, tuple(pdecls), tuple(declarations), tuple(labels), locations,
+                                       scope)
 
-    def check_label(self, kind: str, text: str, scope: Scope, on_location: bool) -> None:
+    def check_label(self, kind: str, text: str, scope: Scope, on_location: bool):
+        """The label's typed syntax tree (None when it is empty, unknown or does not parse)."""
         tn = self.type_names
         if kind in ("comments", "testcode", "") or not text.strip():
-            return
+            return None
         try:
             if kind == "invariant" and on_location:
                 e = P.parse_expression(text, tn)
@@ -810,33 +864,46 @@ class Checker:
                     self.condition(e, scope, "invariant")
                 finally:
                     self.allow_deriv = False
-            elif kind == "exponentialrate" and on_location:
-                for e in P.parse_rate(text, tn):
+                return e
+            if kind == "exponentialrate" and on_location:
+                rates = P.parse_rate(text, tn)
+                for e in rates:
                     self.numeric(e, scope, "exponential rate")
-            elif kind == "guard" and not on_location:
-                self.condition(P.parse_expression(text, tn), scope, "guard")
-            elif kind == "synchronisation" and not on_location:
-                ch, _ = P.parse_sync(text, tn)
+                return list(rates)
+            if kind == "guard" and not on_location:
+                e = P.parse_expression(text, tn)
+                self.condition(e, scope, "guard")
+                return e
+            if kind == "synchronisation" and not on_location:
+                sync = P.parse_sync(text, tn)
+                ch = sync[0]
                 t = self.expr(ch, scope)
                 if t.kind not in ("chan", "error"):
                     self.error(ch, f"synchronisation on '{_show(ch)}' which is not a channel "
                                    f"(type {describe(t)})")
-            elif kind == "assignment" and not on_location:
-                for e in P.parse_expression_list(text, tn):
+                return sync
+            if kind == "assignment" and not on_location:
+                updates = P.parse_expression_list(text, tn)
+                for e in updates:
                     self.expr(e, scope)
-            elif kind == "select" and not on_location:
-                for name, ts, line, col in P.parse_select(text, tn):
+                return updates
+            if kind == "select" and not on_location:
+                selects = P.parse_select(text, tn)
+                for name, ts, line, col in selects:
                     if name in scope.symbols:
                         self.diags.append(Diagnostic("error", self.where, line, col,
                                                      f"duplicate select variable '{name}'"))
                     self.bound_var(scope, name, ts, line, col, "select")
-            elif kind == "probability" and not on_location:
-                self.numeric(P.parse_expression(text, tn), scope, "probability weight")
-            else:
-                self.warning(None, f"unknown label kind '{kind}' on a "
-                                   f"{'location' if on_location else 'transition'}")
+                return selects
+            if kind == "probability" and not on_location:
+                e = P.parse_expression(text, tn)
+                self.numeric(e, scope, "probability weight")
+                return e
+            self.warning(None, f"unknown label kind '{kind}' on a "
+                               f"{'location' if on_location else 'transition'}")
         except P.ParseError as e:
             self.syntax(e)
+        return None
 
     def numeric(self, e: Expr, scope: Scope, what: str) -> None:
         t = self.expr(e, scope)
@@ -844,13 +911,15 @@ class Checker:
             self.error(e, f"{what} must be numeric, got {describe(t)}")
 
     # -- system ------------------------------------------------------------------------------------
-    def check_system(self, text: str, templates: dict) -> None:
+    def check_system(self, text: str, templates: dict) -> tuple[list, list]:
+        """(the system declaration's trees, (process name, template name) of each process a query may name)."""
         scope = Scope(self.global_scope, "system")
         decls = self.check_decl_text(text, scope, system=True)
         if not text.strip():
             self.error(None, "model has no system declaration")
-            return
+            return decls, []
         procs: dict[str, list] = {}
+        origin: dict[str, str] = {}  # process name -> its template
         system_lines = []
         for d in decls:
             if isinstance(d, Instantiation):
@@ -873,13 +942,17 @@ class Checker:
                     self.check_args(Expr(d.line, d.col, "call"), f"template '{d.template}'", params,
                                     d.args, pscope)
                 procs[d.name] = own
-            else:
+                origin.setdefault(d.name, origin.get(d.template, d.template))
+            elif isinstance(d, SystemDecl):
                 system_lines.append(d)
         if not system_lines:
             self.error(None, "system declaration has no 'system' line")
         if len(system_lines) > 1:
             self.error(system_lines[1], "more than one 'system' line")
         seen = set()
+        processes = [(name, tm) for name, tm in origin.items() if tm in templates]
+        processes += [(name, name) for sl in system_lines for name, _, _ in sl.names
+                      if name in templates and name not in origin]
         for sl in system_lines:
             for name, line, col in sl.names:
                 node = Expr(line, col, "id", value=name)
@@ -897,3 +970,4 @@ class Checker:
                                          f"instantiated before use in the system line")
                     continue
                 self.error(node, f"system line names unknown process or template '{name}'")
+        return decls, processes

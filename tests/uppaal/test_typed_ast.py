@@ -1,0 +1,98 @@
+"""The checker types the one syntax tree once: every expression of a checked model carries its type."""
+from __future__ import annotations
+
+import glob
+import os
+
+import pytest
+
+from model_text import SHARED, edge, nta, perturbed_paper_model, template
+
+from commonupproad.scenario.demos import DEMOS
+from commonupproad.scenario.loader import load_task
+from commonupproad.game import GameModel
+from commonupproad.uppaal.export import export_uppaal
+from commonupproad.uppaal.lang import check_model
+from commonupproad.uppaal.lang.ast import Expr, iter_exprs
+from commonupproad.uppaal.lang.types import Type
+
+PAPER_MODELS = sorted(glob.glob(os.path.join(SHARED, "paper-exp1", "*_generated_lanelet.xml")))
+
+
+def _all_typed(path_or_text) -> int:
+    res = check_model(path_or_text)
+    assert res.ok, [str(d) for d in res.errors[:3]]
+    exprs = list(res.model.exprs())
+    untyped = [e for e in exprs if not isinstance(e.type, Type)]
+    assert not untyped, [(e.kind, e.line, e.col) for e in untyped[:5]]
+    return len(exprs)
+
+
+@pytest.mark.skipif(not PAPER_MODELS, reason="../shared is absent")
+@pytest.mark.parametrize("path", PAPER_MODELS, ids=os.path.basename)
+def test_every_expression_of_a_paper_model_is_typed(path):
+    assert _all_typed(path) > 1000
+
+
+@pytest.mark.skipif(not PAPER_MODELS, reason="../shared is absent")
+def test_every_expression_of_a_perturbed_paper_model_is_typed():
+    with open(PAPER_MODELS[0], encoding="utf-8") as f:
+        text = f.read()
+    assert _all_typed(perturbed_paper_model(text, seed=7)) > 1000
+
+
+@pytest.mark.parametrize("demo, preset", [("overtake", "unicycle"), ("tjunction", "default"),
+                                          ("overtake", "paper")])
+def test_every_expression_of_our_export_is_typed(tmp_path, demo, preset):
+    game = GameModel.from_task(load_task(DEMOS[demo].write(tmp_path)), preset, horizon=2)
+    export_uppaal(game, tmp_path / "m.xml")
+    assert _all_typed(tmp_path / "m.xml") > 100
+
+
+def _types_of(decl: str, labels_guard: str = "", update: str = ""):
+    """The check of a one-template model with ``decl`` and one edge with the guard and update."""
+    tr = edge(guard=labels_guard, assignment=update)
+    res = check_model(nta(decl, template("P", trans=tr), "system P;"))
+    assert res.ok, [str(d) for d in res.errors[:3]]
+    return res
+
+
+def test_types_are_the_checkers():
+    res = _types_of("typedef struct { int[0,5] a; double d[2]; } S;\n"
+                    "S s; clock x; int n = 2;\n"
+                    "double f(int k) { return s.d[k] * 2; }\n"
+                    "bool g() { return n > 1.5; }",
+                    labels_guard="x >= n && f(1) > 0.5", update="s.a = n + 1, n++")
+    by_kind: dict = {}
+    for e in res.model.exprs():
+        by_kind.setdefault(e.kind, []).append(e)
+    ret = next(e for e in by_kind["binary"] if e.op == "*")
+    assert ret.type.kind == "double"  # double * int
+    member = next(e for e in by_kind["member"] if e.value == "d")
+    assert member.type.kind == "array" and member.type.size == 2 and member.type.elem.kind == "double"
+    field_a = next(e for e in by_kind["member"] if e.value == "a")
+    assert (field_a.type.kind, field_a.type.lo, field_a.type.hi) == ("int", 0, 5)
+    call = next(e for e in by_kind["call"] if e.value == "f")
+    assert call.type.kind == "double"  # the function's return type
+    x = next(e for e in by_kind["id"] if e.value == "x")
+    assert x.type.kind == "clock"
+    assert all(e.type.kind == "bool" for e in by_kind["binary"] if e.op in (">", ">=", "&&"))
+    assign = by_kind["assign"][0]
+    assert (assign.type.kind, assign.type.lo, assign.type.hi) == ("int", 0, 5)
+
+
+def test_iter_exprs_reaches_nested_trees():
+    res = check_model(nta("int a[3] = {1, 2, 3}; int h(int[0,2] i) { for (j : int[0,1]) a[j] += i; "
+                          "return forall (k : int[0,2]) a[k] > 0; }", template("P"), "system P;"))
+    assert res.ok
+    kinds = {e.kind for e in res.model.exprs()}
+    assert {"initlist", "index", "assign", "quant", "int"} <= kinds
+    assert all(isinstance(e.type, Type) for e in res.model.exprs())
+    initlist = next(e for e in res.model.exprs() if e.kind == "initlist")
+    assert initlist.type.kind == "array" and initlist.type.size == 3
+
+
+def test_a_parsed_tree_is_untyped_until_checked():
+    from commonupproad.uppaal.lang.parser import parse_expression
+    e = parse_expression("a + 1")
+    assert all(x.type is None for x in iter_exprs(e)) and isinstance(e, Expr)

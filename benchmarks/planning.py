@@ -131,24 +131,26 @@ def load_scale() -> float:
 
 
 def run_ours(path: Path, timeout: float, time_limit: float = 120.0) -> dict:
-    """Our receding planner through the planner interface (default options), judged by the checker;
-    ``trajectory`` is kept.  Its wall-clock limit is ``time_limit`` s (the default of ``plan``) times
-    :func:`load_scale` at the start, so that the machine's load does not decide the outcome."""
+    """Our planner as ``commonupproad plan FILE`` plans: the same planner (``auto``) and the same options
+    (:func:`commonupproad.planning.plan_options`: continuous time, the strict rear-end rule, ...), judged by the
+    checker; ``trajectory`` is kept.  Its wall-clock limit is ``time_limit`` s times :func:`load_scale` at the
+    start, so that the machine's load does not decide the outcome."""
     from commonupproad.commonroad.files import make_solution
     from commonupproad.engine.explore import Limits
-    from commonupproad.engine.planner import RecedingPlanner
-    from commonupproad.engine.receding import RecedingOptions
+    from commonupproad.engine.planner import make_planner
     from commonupproad.engine.verdict import Verdict
+    from commonupproad.planning import PLAN_STATE_BUDGET, plan_options
     from commonupproad.scenario import load_task
 
     limit = time_limit * load_scale()
     t = time.perf_counter()
     task = load_task(path)
-    result = RecedingPlanner(limits=Limits(time_limit=limit), ropts=RecedingOptions(time_limit=limit)).plan(task)
+    options, ropts = plan_options(time_limit=limit)
+    result = make_planner("auto", options, Limits(max_states=PLAN_STATE_BUDGET, time_limit=limit), ropts).plan(task)
     seconds = time.perf_counter() - t
     stages = result.record.get("stages", [])
-    out = {"seconds": seconds, "limit": limit, "verdict": str(result.verdict), "stages": len(stages),
-           "fallbacks": result.record.get("fallbacks", 0), "pid": task.ego.planning_problem_id,
+    out = {"seconds": seconds, "limit": limit, "verdict": str(result.verdict), "time": options.time,
+           "stages": len(stages), "fallbacks": result.record.get("fallbacks", 0), "pid": task.ego.planning_problem_id,
            "how": "; ".join([n for n in result.notes if "reached the goal" in n or "manoeuvre" in n][:2]
                             + ([f"steering escalated in {k} stage(s)"] if (k := sum(
                                 st["steering_level"] > 0 or st["horizon"] > result.horizon for st in stages)) else []))}
@@ -317,6 +319,9 @@ def main() -> None:
     print(f"machine: {platform.machine()} ({platform.processor() or 'cpu'}), python {platform.python_version()}, "
           f"{os.cpu_count()} cores, load average {' '.join(f'{x:.1f}' for x in os.getloadavg())}; "
           "first planning problem of each file; times exclude validation")
+    from commonupproad.planning import plan_options
+
+    print(f"ours: the options of `commonupproad plan FILE` ({plan_options()[0].time} time, planner auto)")
     head = "success   s     path m dur s"
     print(f"{'scenario':36s} | ours: {head} | reactive planner: {head}")
     no_peer = args.no_peer

@@ -267,19 +267,12 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
     options = base.with_(horizon=horizon, period_steps=period_steps, safety_margin=margin, collision=collision,
                          opponents=opponents, inputs=inputs,
                          action_names=() if inputs is not None else None).validate()
-    from .game.options import continuous_unsupported
+    from .planning import plan_options
 
-    if time_mode is None:  # continuous by default, where the model supports it
-        time_mode = "sampled" if continuous_unsupported(options) else "continuous"
-    options = options.with_(time=time_mode).validate()
+    options, receding = plan_options(options, time_mode, stage_horizon=stage_horizon, commit_steps=commit_steps,
+                                     brake=brake, time_limit=time_limit, rear_end=rear_end)
     limits = Limits(max_states=state_budget, time_limit=time_limit, progress=progress,
                     deadline=started + time_limit)
-    from .engine.receding import RecedingOptions
-
-    rdefault = RecedingOptions()
-    receding = RecedingOptions(horizon=rdefault.horizon if stage_horizon is None else stage_horizon,
-                               commit=rdefault.commit if commit_steps is None else commit_steps,
-                               brake=brake, time_limit=time_limit, rear_end=rear_end).validate()
     if demo:  # options are valid, and the folder would not be refused: only now write anything
         from .outputs import OutputTransaction
 

@@ -183,6 +183,33 @@ def load_inputs(scenario_path: str | Path, planning_problem_id: Optional[int] = 
                       time.perf_counter() - t_start)
 
 
+#: the states ``commonupproad plan`` explores at most (``--state-budget``), over every stage and retry
+PLAN_STATE_BUDGET = 5_000_000
+
+
+def plan_options(options: Optional[GameOptions] = None, time: Optional[str] = None, *,
+                 stage_horizon: Optional[int] = None, commit_steps: Optional[int] = None,
+                 brake: Optional[float] = None, time_limit: float = 300.0,
+                 rear_end: str = "strict"):
+    """The game and receding-horizon options ``commonupproad plan`` plans with (the command line, the batch
+    and the benchmarks call this): ``options`` (default: the ``default`` preset) with its time semantics
+    (``time`` None: continuous where the model supports it, else sampled), and the receding planner's
+    stage horizon, commitment, fail-safe deceleration, time limit and rear-end rule (None: their defaults).
+    Returns (GameOptions, RecedingOptions), both validated (InputError otherwise)."""
+    from .engine.receding import RecedingOptions
+    from .game.options import continuous_unsupported
+
+    options = (options if options is not None else preset("default")).validate()
+    if time is None:  # continuous by default, where the model supports it
+        time = "sampled" if continuous_unsupported(options) else "continuous"
+    options = options.with_(time=time).validate()
+    rdefault = RecedingOptions()
+    receding = RecedingOptions(horizon=rdefault.horizon if stage_horizon is None else stage_horizon,
+                               commit=rdefault.commit if commit_steps is None else commit_steps,
+                               brake=brake, time_limit=time_limit, rear_end=rear_end).validate()
+    return options, receding
+
+
 def choose_planner(inputs: PlanInputs, limits: Optional[Limits] = None) -> Planner:
     """Phase 2: the planner for the job (``inputs.planner``), routing on the scenario already read."""
     scenario, problems = inputs.scenario, inputs.problems

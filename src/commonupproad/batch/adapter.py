@@ -24,7 +24,6 @@ def plan_options(s: Settings):
     them from the same command-line options."""
     from ..cli import _inputs
     from ..engine.explore import Limits
-    from ..engine.receding import RecedingOptions
     from ..game.options import preset as make_preset
 
     base = make_preset(s.preset)
@@ -32,16 +31,12 @@ def plan_options(s: Settings):
     options = base.with_(horizon=s.horizon, period_steps=s.period_steps, safety_margin=s.margin,
                          collision=s.collision, opponents=s.opponents, inputs=inputs,
                          action_names=() if inputs is not None else None).validate()
-    time_mode = s.time
-    if time_mode is None:  # continuous by default, where the model supports it (as `plan`)
-        from ..game.options import continuous_unsupported
+    from ..planning import plan_options as plan_game_options
 
-        time_mode = "sampled" if continuous_unsupported(options) else "continuous"
-    options = options.with_(time=time_mode).validate()
+    options, receding = plan_game_options(options, s.time, stage_horizon=s.stage_horizon or None,
+                                          commit_steps=s.commit_steps or None, brake=s.brake,
+                                          time_limit=s.time_limit, rear_end=s.rear_end)
     limits = Limits(max_states=s.state_budget, time_limit=s.time_limit, progress=False)
-    rdefault = RecedingOptions()
-    receding = RecedingOptions(horizon=s.stage_horizon or rdefault.horizon, commit=s.commit_steps or rdefault.commit,
-                               brake=s.brake, time_limit=s.time_limit, rear_end=s.rear_end).validate()
     return options, limits, receding
 
 

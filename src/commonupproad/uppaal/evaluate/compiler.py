@@ -75,7 +75,10 @@ class ModuleCompiler:
         fc = FunctionCompiler(self, None)
         t = fc.resolve_type(d.type, d.dims, scope)
         py = prefix + d.name
-        if t.kind == "chan":
+        base = t
+        while base.kind == "array":
+            base = base.elem
+        if base.kind == "chan":  # a channel or an array of channels
             scope.names[d.name] = Sym("chan", py, t)
             return
         if d.init is not None:

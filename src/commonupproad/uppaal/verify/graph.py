@@ -2,14 +2,31 @@
 that answer path formulas and timed games on it."""
 from __future__ import annotations
 
+import gc
 import time
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 from ..._signals import INTERRUPTS, is_interrupt
 from ...engine.deadline import Deadline, Ticker
 from .network import Network
+
+
+@contextmanager
+def collector_paused():
+    """Python's cyclic garbage collector off while a query is answered.  The searches, the exploration
+    and the fixpoints allocate millions of lists and tuples that hold no reference cycles (reference
+    counting frees them); the collector would only traverse them, and every object of the compiled
+    model with them, again and again.  It is switched back on (if it was on) afterwards."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 @dataclass

@@ -132,6 +132,7 @@ class Network:
         self.native: list = []  # python names of the functions that may run as kernels
         self.memoised: list = []
         self.cost = None  # (python name of a hybrid clock, rate functions per (process, location)) or None
+        self._plans: dict = {}  # location vector -> _Plan (False: the reference enumeration)
 
     # ------------------------------------------------------------------ layout
     @property
@@ -202,7 +203,20 @@ class Network:
         return True
 
     def successors(self, state: tuple):
-        """List of ``(next state, controllable, label)``; label ``None`` is the delay by one unit."""
+        """List of ``(next state, controllable, label, cost change)``; label ``None`` is the delay by one
+        unit.  The edges of a location vector are sorted once into a :class:`_Plan` (its guard-free
+        moves, their targets, controllability and invariants precomputed); the result equals
+        :meth:`successors_reference`, which enumerates the edges afresh for every state."""
+        locs = state[:self.nproc]
+        plan = self._plans.get(locs)
+        if plan is None:
+            plan = self._plans[locs] = _Plan.make(self, locs)
+        if plan is False:
+            return self.successors_reference(state)
+        return plan.successors(self, state)
+
+    def successors_reference(self, state: tuple):
+        """The successors by enumerating every edge of the current locations (the reference)."""
         n = self.nproc
         locs = state[:n]
         self._unpack(state)
@@ -316,6 +330,174 @@ class Network:
         locs = ", ".join(f"{p.name}.{p.locations[li].name}" for p, li in zip(self.processes, state))
         vals = " ".join(f"{lf.name}={v}" for lf, v in zip(self.leaves, state[self.nproc:]))
         return f"({locs}) {vals}"
+
+
+class _Plan:
+    """The moves of one location vector, sorted once.
+
+    ``entries`` lists every (edge, select value) of the current locations in the reference's order
+    (process, then edge, then select value); their guards are evaluated per state in that order, so
+    that an evaluation error is raised where the reference raises it.  A move is a tuple of enabled
+    ``(process, edge, select)`` entries; its target locations, the invariants to check there, its
+    updates, whether the controller owns it and whether the committed-location rule drops it depend
+    on the location vector and the set of enabled entries only, and are kept per such set.  The
+    namespace is loaded from the state again only where a guard, update or invariant has run since
+    it was last loaded.
+    """
+
+    __slots__ = ("locs", "committed", "urgent", "delay_invariants", "entries", "static", "cache", "delay_ok")
+
+    @staticmethod
+    def make(net: "Network", locs: tuple):
+        committed = urgent = False
+        entries = []  # (process, edge, sel, guard or None, channel or None, send)
+        for pi, li in enumerate(locs):
+            loc = net.processes[pi].locations[li]
+            committed |= loc.committed
+            urgent |= loc.urgent
+            for e in net.processes[pi].edges[li]:
+                if e.chan_index is not None:
+                    return False  # channel arrays: the key depends on the state
+                for sel in e.combos:
+                    entries.append((pi, e, sel, e.guard, e.channel, e.send))
+        plan = _Plan()
+        plan.locs = locs
+        plan.committed = committed
+        plan.urgent = urgent
+        plan.entries = entries
+        plan.static = all(g is None for _, _, _, g, _, _ in entries)
+        plan.cache = {}
+        plan.delay_invariants = [inv for inv in (net.processes[pi].locations[li].invariant
+                                                 for pi, li in enumerate(locs)) if inv is not None]
+        plan.delay_ok = not committed and not urgent
+        return plan
+
+    def moves(self, net: "Network", enabled: tuple) -> tuple:
+        """(moves, urgent synchronisation) of the enabled entries (indices into ``entries``), as the
+        reference builds them, each move with its precomputed facts."""
+        internal, sends, recvs = [], {}, {}
+        for k in enabled:
+            pi, e, sel, _, channel, send = self.entries[k]
+            if channel is None:
+                internal.append(((pi, e, sel),))
+            else:
+                (sends if send else recvs).setdefault((channel, 0), []).append((pi, e, sel))
+        moves = list(internal)
+        urgent_sync = False
+        for key, senders in sends.items():
+            ch = net.channels[key[0]]
+            receivers = recvs.get(key, [])
+            if ch.broadcast:
+                for snd in senders:
+                    by_proc: dict[int, list] = {}
+                    for r in receivers:
+                        if r[0] != snd[0]:
+                            by_proc.setdefault(r[0], []).append(r)
+                    groups = [by_proc[k] for k in sorted(by_proc)]
+                    for combo in itertools.product(*groups):
+                        moves.append((snd,) + combo)
+                    urgent_sync |= ch.urgent
+            else:
+                for snd in senders:
+                    for r in receivers:
+                        if r[0] != snd[0]:
+                            moves.append((snd, r))
+                            urgent_sync |= ch.urgent
+        procs = net.processes
+        locs = self.locs
+        out = []
+        for move in moves:
+            if self.committed and not any(procs[pi].locations[locs[pi]].committed for pi, _, _ in move):
+                continue
+            new = list(locs)
+            updates = []
+            for pi, e, sel in move:
+                if e.update is not None:
+                    updates.append((e.update, sel, pi, e))
+                new[pi] = e.target
+            invs = [inv for inv in (procs[pi].locations[li].invariant for pi, li in enumerate(new))
+                    if inv is not None]
+            out.append((move, tuple(new), tuple(updates), tuple(invs), any(e.controllable for _, e, _ in move)))
+        return tuple(out), urgent_sync
+
+    def successors(self, net: "Network", state: tuple) -> list:
+        unpack = net._unpack
+        unpack(state)
+        dirty = False  # a guard, update or invariant has run since the namespace was loaded
+        if self.static:
+            hit = self.cache.get(None)
+            if hit is None:
+                hit = self.cache[None] = self.moves(net, tuple(range(len(self.entries))))
+        else:
+            enabled = []
+            for k, (pi, e, sel, guard, _, _) in enumerate(self.entries):
+                if guard is not None:
+                    dirty = True
+                    try:
+                        if not guard(*sel):
+                            continue
+                    except EvaluationError as err:
+                        raise net._abort(err, net.processes[pi], e, "guard") from None
+                enabled.append(k)
+            enabled = tuple(enabled)
+            hit = self.cache.get(enabled)
+            if hit is None:
+                hit = self.cache[enabled] = self.moves(net, enabled)
+        moves, urgent_sync = hit
+        out = []
+        cost = net.cost
+        ns = net.ns
+        pack = net._pack
+        for move, new, updates, invs, ctrl in moves:
+            if dirty or cost is not None:
+                unpack(state)
+            dirty = bool(updates or invs)
+            if cost is not None:
+                ns[cost[0]] = _PROBE
+            for update, sel, pi, e in updates:
+                try:
+                    update(*sel)
+                except EvaluationError as err:
+                    raise net._abort(err, net.processes[pi], e, "update") from None
+            try:
+                ok = True
+                for inv in invs:
+                    if not inv():
+                        ok = False
+                        break
+                if not ok:
+                    continue
+                nxt = new + pack()
+            except EvaluationError as err:
+                raise net._abort(err, net.processes[move[0][0]], move[0][1], "invariant") from None
+            out.append((nxt, ctrl, move, None if cost is None else _probed(ns[cost[0]])))
+        if self.delay_ok and not urgent_sync:
+            if dirty or cost is not None:
+                unpack(state)
+            rate = None
+            locs = self.locs
+            if cost is not None:
+                rate = 1.0  # a hybrid clock without a rate in its location grows like a clock
+                for pi, li in enumerate(locs):
+                    fn = cost[1].get((pi, li))
+                    if fn is not None:
+                        try:
+                            rate = float(fn())
+                        except EvaluationError as err:
+                            raise VerificationAborted(f"{net.path}: the rate of the cost: {err}") from None
+                        break
+            net._delay()
+            try:
+                ok = True
+                for inv in self.delay_invariants:
+                    if not inv():
+                        ok = False
+                        break
+                if ok:
+                    out.append((locs + pack(), True, None, None if rate is None else ("d", rate)))
+            except EvaluationError as err:
+                raise VerificationAborted(f"{net.path}: invariant after a delay: {err}") from None
+        return out
 
 
 _PROBE = 1.0e6

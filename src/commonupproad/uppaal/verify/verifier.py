@@ -197,7 +197,8 @@ class Verifier:
         t0, c0 = time.perf_counter(), time.process_time()
         self.deadline = self.limits.until(t0)
         try:
-            return self._answer_in_time(vq, text, t0, c0)
+            with G.collector_paused():
+                return self._answer_in_time(vq, text, t0, c0)
         except TimeLimitReached as stop:
             self.cpu[vq.index] = time.process_time() - c0
             if q.name:

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from commonupproad.game import GameModel
 from commonupproad.query import UnsupportedQuery, parse_expression
 from commonupproad.query.errors import EvaluationError
-from commonupproad.uppaal.lang import formula as A
+from commonupproad.uppaal.lang import ast as A
 from commonupproad.query.expressions import builtin_property, compile_expression, unparse
 from commonupproad.scenario import load_task
 from commonupproad.scenario.demos import DEMOS
@@ -34,12 +34,11 @@ def layers(game):
 # ---------------------------------------------------------------- reference interpreter
 def reference(e, game, q, t):
     """Evaluate ``e`` on ONE state with Python scalars (the semantics documented in query.expressions)."""
-    if isinstance(e, A.Num):
+    k = e.kind
+    if k in ("int", "double", "bool"):
         return e.value
-    if isinstance(e, A.Bool):
-        return e.value
-    if isinstance(e, A.Name):
-        n = e.text
+    if k == "id":
+        n = e.value
         real = game.ego_real(q[None, :])
         x, y, th, v = (float(np.asarray(a).reshape(-1)[0]) for a in game.dynamics.pose(real))
         alias = {"x": x, "y": y, "theta": th, "orientation": th, "heading": th, "psi": th, "v": v,
@@ -55,34 +54,38 @@ def reference(e, game, q, t):
         if n == "MAXT":
             return game.horizon
         return int(q[list(game.state_labels).index(n)])
-    if isinstance(e, A.Call):
-        if e.function in ("collide", "offroad", "goal"):
+    if k == "call":
+        f = e.value
+        if f in ("collide", "offroad", "goal"):
             off, col, goal = game.check_states(q[None, :], t)
-            return bool({"offroad": off, "collide": col, "goal": goal}[e.function][0])
+            return bool({"offroad": off, "collide": col, "goal": goal}[f][0])
         args = [_n(reference(a, game, q, t)) for a in e.args]
-        if e.function in ("min", "max") and any(isinstance(a, float) and math.isnan(a) for a in args):
+        if f in ("min", "max") and any(isinstance(a, float) and math.isnan(a) for a in args):
             return math.nan  # NaN (a float division or % by zero) propagates, as numpy's minimum/maximum
-        out = {"abs": abs, "min": min, "max": max}[e.function](*args)
+        out = {"abs": abs, "min": min, "max": max}[f](*args)
         return float(out) if any(isinstance(a, float) for a in args) else out  # int with float: float
-    if isinstance(e, A.Index):
-        return int(q[reference(e.index, game, q, t)])
-    if isinstance(e, A.Unary):
-        v = reference(e.operand, game, q, t)
+    if k == "index":
+        return int(q[reference(e.args[1], game, q, t)])
+    if k == "unary":
+        v = reference(e.args[0], game, q, t)
         return (not _b(v)) if e.op == "!" else (-_n(v) if e.op == "-" else _n(v))
-    if isinstance(e, A.Conditional):  # as in C, only the chosen branch is evaluated
-        c = reference(e.condition, game, q, t)
-        out = reference(e.then if _b(c) else e.otherwise, game, q, t)
+    if k == "ternary":  # as in C, only the chosen branch is evaluated
+        cond, then, other = e.args
+        c = reference(cond, game, q, t)
+        out = reference(then if _b(c) else other, game, q, t)
         # as in C, ``c ? int : double`` is a double (numpy's where promotes the same way)
-        return float(out) if _is_float(e.then, game, q, t) or _is_float(e.otherwise, game, q, t) else out
+        return float(out) if _is_float(then, game, q, t) or _is_float(other, game, q, t) else out
+    assert k == "binary", k
     op = e.op
+    left, right = e.args
     if op in ("&&", "||", "imply"):  # as in C, the right operand only where the left one does not decide
-        lv = _b(reference(e.left, game, q, t))
+        lv = _b(reference(left, game, q, t))
         if op == "&&":
-            return lv and _b(reference(e.right, game, q, t))
+            return lv and _b(reference(right, game, q, t))
         if op == "||":
-            return lv or _b(reference(e.right, game, q, t))
-        return (not lv) or _b(reference(e.right, game, q, t))
-    lv, rv = reference(e.left, game, q, t), reference(e.right, game, q, t)
+            return lv or _b(reference(right, game, q, t))
+        return (not lv) or _b(reference(right, game, q, t))
+    lv, rv = reference(left, game, q, t), reference(right, game, q, t)
     a, b = _n(lv), _n(rv)
     if op in ("<", "<=", ">", ">=", "==", "!="):
         return {"<": a < b, "<=": a <= b, ">": a > b, ">=": a >= b, "==": a == b, "!=": a != b}[op]
@@ -115,15 +118,15 @@ def _is_float(e, game, q, t) -> bool:
 
 
 def _static_float(e) -> bool:
-    if isinstance(e, A.Num):
-        return isinstance(e.value, float)
-    if isinstance(e, A.Binary) and e.op in ("+", "-", "*", "/", "%"):
-        return _static_float(e.left) or _static_float(e.right)
-    if isinstance(e, A.Unary) and e.op == "-":
-        return _static_float(e.operand)
-    if isinstance(e, A.Conditional):
-        return _static_float(e.then) or _static_float(e.otherwise)
-    if isinstance(e, A.Call) and e.function in ("abs", "min", "max"):
+    if e.kind in ("int", "double"):
+        return e.kind == "double"
+    if e.kind == "binary" and e.op in ("+", "-", "*", "/", "%"):
+        return _static_float(e.args[0]) or _static_float(e.args[1])
+    if e.kind == "unary" and e.op == "-":
+        return _static_float(e.args[0])
+    if e.kind == "ternary":
+        return _static_float(e.args[1]) or _static_float(e.args[2])
+    if e.kind == "call" and e.value in ("abs", "min", "max"):
         return any(_static_float(a) for a in e.args)
     return False
 
@@ -142,22 +145,22 @@ NAMES = ["x", "y", "v", "theta", "time", "step", "time_step", "MAXT", "x", "velo
 def exprs(game):
     labels = [l for l in game.state_labels if l not in ("x", "y", "v", "theta", "psi")]
     leaf = st.one_of(
-        st.integers(0, 5).map(A.Num),  # the parser makes negative numbers with unary minus
-        st.sampled_from([0.5, 2.25, 1.5, 10.0]).map(A.Num),
-        st.booleans().map(A.Bool),
-        st.sampled_from(NAMES + labels).map(lambda n: A.Name((n,))),
-        st.sampled_from(["collide", "offroad", "goal"]).map(lambda f: A.Call(f, ())),
-        st.integers(0, game.dim - 1).map(lambda i: A.Index(A.Name(("state",)), A.Num(i))),
+        st.integers(0, 5).map(A.num),  # the parser makes negative numbers with unary minus
+        st.sampled_from([0.5, 2.25, 1.5, 10.0]).map(A.num),
+        st.booleans().map(A.boolean),
+        st.sampled_from(NAMES + labels).map(A.name),
+        st.sampled_from(["collide", "offroad", "goal"]).map(A.call),
+        st.integers(0, game.dim - 1).map(lambda i: A.index(A.name("state"), A.num(i))),
     )
 
     def extend(children):
         return st.one_of(
-            st.tuples(st.sampled_from(["!", "-"]), children).map(lambda p: A.Unary(*p)),
+            st.tuples(st.sampled_from(["!", "-"]), children).map(lambda p: A.unary(*p)),
             st.tuples(st.sampled_from(["&&", "||", "imply", "<", "<=", ">", ">=", "==", "!=", "+", "-", "*",
-                                       "/", "%"]), children, children).map(lambda p: A.Binary(*p)),
+                                       "/", "%"]), children, children).map(lambda p: A.binary(*p)),
             st.tuples(st.sampled_from(["abs", "min", "max"]), children, children).map(
-                lambda p: A.Call(p[0], (p[1],) if p[0] == "abs" else (p[1], p[2]))),
-            st.tuples(children, children, children).map(lambda p: A.Conditional(*p)),
+                lambda p: A.call(p[0], p[1]) if p[0] == "abs" else A.call(p[0], p[1], p[2])),
+            st.tuples(children, children, children).map(lambda p: A.conditional(*p)),
         )
 
     return st.recursive(leaf, extend, max_leaves=6)
@@ -175,17 +178,10 @@ def _has_zero_divisor(e, game, layers) -> bool:
     stack = [e]
     while stack:
         n = stack.pop()
-        if isinstance(n, A.Binary):
-            if n.op in ("/", "%") and all(_value_or_none(n.right, game, q, t) == 0
-                                          for t, layer in enumerate(layers) for q in layer):
-                return True
-            stack += [n.left, n.right]
-        elif isinstance(n, A.Unary):
-            stack.append(n.operand)
-        elif isinstance(n, A.Conditional):
-            stack += [n.condition, n.then, n.otherwise]
-        elif isinstance(n, A.Call):
-            stack += list(n.args)
+        if n.kind == "binary" and n.op in ("/", "%") and all(_value_or_none(n.args[1], game, q, t) == 0
+                                                             for t, layer in enumerate(layers) for q in layer):
+            return True
+        stack += list(n.args)
     return False
 
 

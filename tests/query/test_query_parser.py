@@ -4,6 +4,7 @@ from pathlib import Path
 import pytest
 
 from commonupproad.query import QuerySyntaxError, parse_expression, parse_query, parse_query_file
+from commonupproad.uppaal.lang import ast as E
 from commonupproad.uppaal.lang import formula as A
 
 SHARED = Path(__file__).resolve().parents[2].parent / "shared"
@@ -21,11 +22,11 @@ PAPER = [
 def test_paper_queries_parse():
     q = [parse_query(t) for t in PAPER]
     assert q[0].kind == "verify" and q[0].formula.quantifier == "E" and q[0].formula.operator == "[]"
-    assert q[0].formula.body == A.Binary("&&", A.Unary("!", A.Call("collide")), A.Unary("!", A.Call("offroad")))
+    assert q[0].formula.body == E.binary("&&", E.unary("!", E.call("collide")), E.unary("!", E.call("offroad")))
     assert q[1].name == "safe" and isinstance(q[1].formula, A.Control)
     assert q[1].formula.formula.quantifier == "A" and q[1].formula.formula.operator == "[]"
-    assert q[2].name == "reach" and q[2].formula == A.Optimize(False, A.Name(("reward",)), A.Name(("MAXT",)),
-                                                               A.Call("goal"))
+    assert q[2].name == "reach" and q[2].formula == A.Optimize(False, E.name("reward"), E.name("MAXT"),
+                                                               E.call("goal"))
     assert q[3].under == "reach" and q[3].kind == "verify"
     assert q[4].formula.operator == "<>" and q[4].under == "reach"
     assert q[5].name == "reachS" and q[5].under == "safe" and not q[5].formula.minimize
@@ -33,21 +34,21 @@ def test_paper_queries_parse():
 
 def test_until_and_spacing_variants():
     q = parse_query("control: A[ !collide() U goal() ]")
-    assert q.formula.formula == A.PathFormula("A", "U", A.Unary("!", A.Call("collide")), A.Call("goal"))
+    assert q.formula.formula == A.PathFormula("A", "U", E.unary("!", E.call("collide")), E.call("goal"))
     assert parse_query("A [ ] x > 1").formula.operator == "[]"
     assert parse_query("E<> time >= 10 && x == 2").formula.operator == "<>"
 
 
 def test_expressions_precedence():
     e = parse_expression("a + b * c < 3 || !d && e imply f")
-    assert e == A.Binary("imply", A.Binary("||", A.Binary("<", A.Binary("+", A.Name(("a",)), A.Binary(
-        "*", A.Name(("b",)), A.Name(("c",)))), A.Num(3)), A.Binary("&&", A.Unary("!", A.Name(("d",))),
-        A.Name(("e",)))), A.Name(("f",)))
-    assert parse_expression("dStateEgo.detection.collide") == A.Name(("dStateEgo", "detection", "collide"))
-    assert parse_expression("x[2].y") == A.Member(A.Index(A.Name(("x",)), A.Num(2)), "y")
-    assert parse_expression("c ? 1 : 2.5e1") == A.Conditional(A.Name(("c",)), A.Num(1), A.Num(25.0))
-    assert parse_expression("not a and b or c") == A.Binary("||", A.Binary("&&", A.Unary("!", A.Name(("a",))),
-                                                                          A.Name(("b",))), A.Name(("c",)))
+    assert e == E.binary("imply", E.binary("||", E.binary("<", E.binary("+", E.name("a"), E.binary(
+        "*", E.name("b"), E.name("c"))), E.num(3)), E.binary("&&", E.unary("!", E.name("d")),
+        E.name("e"))), E.name("f"))
+    assert parse_expression("dStateEgo.detection.collide") == E.name("dStateEgo.detection.collide")
+    assert parse_expression("x[2].y") == E.member(E.index(E.name("x"), E.num(2)), "y")
+    assert parse_expression("c ? 1 : 2.5e1") == E.conditional(E.name("c"), E.num(1), E.num(25.0))
+    assert parse_expression("not a and b or c") == E.binary("||", E.binary("&&", E.unary("!", E.name("a")),
+                                                                          E.name("b")), E.name("c"))
 
 
 def test_stratego_forms():
@@ -55,19 +56,19 @@ def test_stratego_forms():
     assert q.formula.steps and q.formula.discrete == () and len(q.formula.continuous) == 2
     e = parse_query("E[<=10;100] (max: CartPole.num_deaths) under StayAlive")
     assert e.kind == "estimate" and e.formula.runs == 100 and e.formula.aggregate == "max" and e.under == "StayAlive"
-    assert parse_query("simulate [<=1000; 1] {E, S, Light.EW}").formula.expressions[0] == A.Name(("E",))
+    assert parse_query("simulate [<=1000; 1] {E, S, Light.EW}").formula.expressions[0] == E.name("E")
 
 
 def test_optimize_with_observation_simulate_save_load():
     q = parse_query("strategy s = minE(D) [<=MAXTIME] {ctrl.location}->{x, y, v}: <> time>=MAXTIME under safe")
     f = q.formula
-    assert f.minimize and f.observation and f.discrete == (A.Name(("ctrl", "location")),) and len(f.continuous) == 3
+    assert f.minimize and f.observation and f.discrete == (E.name("ctrl.location"),) and len(f.continuous) == 3
     s = parse_query("simulate [<=10; 5] {x, y} under s").formula
-    assert s == A.Simulate(A.Num(10), 5, (A.Name(("x",)), A.Name(("y",))))
+    assert s == A.Simulate(E.num(10), 5, (E.name("x"), E.name("y")))
     assert parse_query("simulate 3 [<=10] {x}").formula.runs == 3
     assert parse_query('saveStrategy("out/s.json", safe)').formula == A.SaveStrategy("out/s.json", "safe")
     q = parse_query('strategy s = loadStrategy {a}->{x} ("s.json")')
-    assert q.name == "s" and q.formula == A.LoadStrategy("s.json", (A.Name(("a",)),), (A.Name(("x",)),))
+    assert q.name == "s" and q.formula == A.LoadStrategy("s.json", (E.name("a"),), (E.name("x"),))
 
 
 @pytest.mark.parametrize("text,column,word", [
@@ -108,8 +109,8 @@ def test_the_papers_query_file_parses():
     qf = parse_query_file((SHARED / "uppaal/paper-exp1/query_exp1.q").read_text())
     assert [q.kind for q in qf.queries] == ["verify", "control", "optimize"]
     assert qf.queries[2].under == "safe" and qf.queries[2].formula.observation
-    assert qf.queries[0].formula.body == A.Binary("&&", A.Unary("!", A.Name(("dStateEgo", "detection", "collide"))),
-                                                  A.Unary("!", A.Name(("dStateEgo", "detection", "outside"))))
+    assert qf.queries[0].formula.body == E.binary("&&", E.unary("!", E.name("dStateEgo.detection.collide")),
+                                                  E.unary("!", E.name("dStateEgo.detection.outside")))
 
 
 @pytest.mark.skipif(not SHARED.exists(), reason="../shared is absent")
@@ -131,12 +132,12 @@ def test_queries_embedded_in_the_shared_models_parse():
 def test_keyword_operators_bind_as_in_uppaal():
     """``not``/``and``/``or``/``imply`` bind looser than their symbols; ``imply`` is left-associative and
     looser than ``||``, and a conditional's condition may be an implication."""
-    a, b, c = A.Name(("a",)), A.Name(("b",)), A.Name(("c",))
-    assert parse_expression("not a || b") == A.Unary("!", A.Binary("||", a, b))
-    assert parse_expression("!a || b") == A.Binary("||", A.Unary("!", a), b)
-    assert parse_expression("a imply b imply c") == A.Binary("imply", A.Binary("imply", a, b), c)
-    assert parse_expression("a imply b ? 1 : 2") == A.Conditional(A.Binary("imply", a, b), A.Num(1), A.Num(2))
-    assert parse_expression("- -a") == A.Unary("-", A.Unary("-", a))
+    a, b, c = E.name("a"), E.name("b"), E.name("c")
+    assert parse_expression("not a || b") == E.unary("!", E.binary("||", a, b))
+    assert parse_expression("!a || b") == E.binary("||", E.unary("!", a), b)
+    assert parse_expression("a imply b imply c") == E.binary("imply", E.binary("imply", a, b), c)
+    assert parse_expression("a imply b ? 1 : 2") == E.conditional(E.binary("imply", a, b), E.num(1), E.num(2))
+    assert parse_expression("- -a") == E.unary("-", E.unary("-", a))
 
 
 @pytest.mark.parametrize("text,column,word", [

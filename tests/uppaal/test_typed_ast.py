@@ -96,3 +96,63 @@ def test_a_parsed_tree_is_untyped_until_checked():
     from commonupproad.uppaal.lang.parser import parse_expression
     e = parse_expression("a + 1")
     assert all(x.type is None for x in iter_exprs(e)) and isinstance(e, Expr)
+
+
+# ------------------------------------------------------------------ state properties of queries
+def _model():
+    locs = '<location id="id0"><name>Idle</name></location><location id="id1"><name>Done</name></location>'
+    res = check_model(nta("int x = 2; clock c; typedef struct { bool hit; double d; } R; R r;",
+                          template("P", decl="int[0,3] k;", locs=locs), "Car = P();\nsystem Car;"))
+    assert res.ok, [str(d) for d in res.errors]
+    return res.model
+
+
+def _body(text: str, line: int = 1):
+    from commonupproad.uppaal.lang.query import parse_query
+    return parse_query(text, line).formula.body
+
+
+def test_a_query_property_is_typed_in_the_models_scope():
+    from commonupproad.uppaal.lang import check_property
+    model = _model()
+    e = _body("E<> x > 1.5")
+    assert check_property(model, e) == []
+    assert e.type.kind == "bool"
+    assert e.args[0].type.kind == "int" and e.args[1].type.kind == "double"  # an int compared as a double
+    e = _body("A[] Car.Done imply Car.k + x * 2.0 >= r.d && !r.hit && c <= 3")
+    assert check_property(model, e) == []
+    kinds = {(x.kind, x.value if x.kind in ("id", "member") else x.op): x.type.kind for x in iter_exprs(e)}
+    assert kinds[("member", "Done")] == "bool" and kinds[("member", "k")] == "int"
+    assert kinds[("binary", "*")] == "double" and kinds[("binary", "+")] == "double"
+    assert kinds[("member", "d")] == "double" and kinds[("id", "c")] == "clock"
+    assert all(isinstance(x.type, Type) for x in iter_exprs(e))
+
+
+@pytest.mark.parametrize("text, line, col, word", [
+    ("E<> banana > 1", 4, 5, "undeclared identifier 'banana'"),
+    ("E<> x > 1 &&\n Car.Nowhere", 5, 6, "no location or variable 'Nowhere'"),
+    ("A[] r > 1", 4, 7, "invalid operands"),
+    ("E<> Car", 4, 5, "process 'Car' used as a value"),
+])
+def test_a_query_property_that_does_not_type_is_one_line_at_line_col(text, line, col, word):
+    from commonupproad.uppaal.lang import check_property
+    diags = check_property(_model(), _body(text, line=4))
+    assert diags, text
+    d = diags[0]
+    assert (d.line, d.column) == (line, col) and word in d.message and "\n" not in str(d), str(d)
+
+
+@pytest.mark.skipif(not PAPER_MODELS, reason="../shared is absent")
+def test_the_papers_queries_type_in_the_papers_models():
+    from commonupproad.uppaal.lang import check_property
+    from commonupproad.uppaal.lang.query import parse_query_file
+    qf = parse_query_file(open(os.path.join(SHARED, "paper-exp1", "query_exp1.q"), encoding="utf-8").read())
+    with open(PAPER_MODELS[-1], encoding="utf-8") as f:
+        text = f.read()
+    for source in (PAPER_MODELS[-1], perturbed_paper_model(text, seed=3)):
+        model = check_model(source).model
+        props = [qf.queries[0].formula.body, qf.queries[1].formula.formula.body, qf.queries[2].formula.goal]
+        for e in props:
+            assert check_property(model, e) == []
+            assert all(isinstance(x.type, Type) for x in iter_exprs(e))
+        assert props[0].type.kind == "bool"

@@ -201,4 +201,4 @@ def test_refusals_point_at_line_and_column(tmp_path):
         "closed constraints (<=, >=, ==)",
         "error: q.q:5:1: E[<=T; N] (max: ...): statistical (SMC) estimates are not answered by symbolic "
         "verification",
-        "error: q.q:6:23: unknown name 'foo'"]
+        "error: q.q:6:23: undeclared identifier 'foo'"]

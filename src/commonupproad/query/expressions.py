@@ -47,7 +47,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from ..uppaal.lang import formula as A
+from ..uppaal.lang.ast import Expr, dotted
 from .errors import EvaluationError, UnsupportedQuery
 
 _COLLIDE = ("collide()", "dStateEgo.detection.collide")
@@ -172,7 +172,7 @@ class CompiledExpr:
         return float(v.reshape(-1)[0])
 
 
-def builtin_property(e: A.Expr) -> Optional[str]:
+def builtin_property(e: Expr) -> Optional[str]:
     """'safe' for ``!collide() && !offroad()`` (any order, also ``!(collide() || offroad())``), 'goal' for
     ``goal()`` (and the paper's names); None for any other expression.
 
@@ -181,18 +181,18 @@ def builtin_property(e: A.Expr) -> Optional[str]:
     atom = _atom(e)
     if atom in _GOAL:
         return "goal"
-    if isinstance(e, A.Binary) and e.op == "&&":
-        parts = {_negated(e.left), _negated(e.right)}
+    if e.kind == "binary" and e.op == "&&":
+        parts = {_negated(e.args[0]), _negated(e.args[1])}
         if None not in parts and parts & set(_COLLIDE) and parts & set(_OFFROAD):
             return "safe"
-    if isinstance(e, A.Unary) and e.op == "!" and isinstance(e.operand, A.Binary) and e.operand.op == "||":
-        parts = {_atom(e.operand.left), _atom(e.operand.right)}
+    if e.kind == "unary" and e.op == "!" and e.args[0].kind == "binary" and e.args[0].op == "||":
+        parts = {_atom(e.args[0].args[0]), _atom(e.args[0].args[1])}
         if parts & set(_COLLIDE) and parts & set(_OFFROAD):
             return "safe"
     return None
 
 
-def compile_expression(e: A.Expr, game, text: str = "", extra: Optional[dict] = None) -> CompiledExpr:
+def compile_expression(e: Expr, game, text: str = "", extra: Optional[dict] = None) -> CompiledExpr:
     """Compile ``e`` for ``game``; UnsupportedQuery (one line) names anything unknown.
 
     ``extra`` maps further names to functions of the Env (used by ``simulate`` for ``D``/``reward``).
@@ -207,47 +207,49 @@ class _Compiler:
         self.extra = extra
         self.labels = tuple(game.state_labels)
 
-    def compile(self, e: A.Expr) -> tuple[Callable, bool, bool]:
+    def compile(self, e: Expr) -> tuple[Callable, bool, bool]:
         """(function of Env, is boolean, is constant); an UnsupportedQuery names the line:column of the
         innermost construct it concerns (where the parser recorded one)."""
         try:
             return self._compile(e)
         except UnsupportedQuery as err:
-            pos = getattr(e, "pos", (0, 0))
+            pos = e.pos
             if getattr(err, "located", False) or not pos[0]:
                 raise
             located = UnsupportedQuery(f"query {pos[0]}:{pos[1]}: {err}")
             located.located = True
             raise located from None
 
-    def _compile(self, e: A.Expr) -> tuple[Callable, bool, bool]:
-        if isinstance(e, A.Num):
+    def _compile(self, e: Expr) -> tuple[Callable, bool, bool]:
+        k = e.kind
+        if k in ("int", "double"):
             v = e.value
             return (lambda env: np.asarray(v)), False, True
-        if isinstance(e, A.Bool):
+        if k == "bool":
             b = e.value
             return (lambda env: np.asarray(b)), True, True
-        if isinstance(e, A.Name):
-            return self.name(e.text)
-        if isinstance(e, A.Call):
+        if k in ("id", "member"):
+            text = dotted(e)
+            if text is None:
+                raise UnsupportedQuery(f"unknown name {unparse(e)!r} in a query expression")
+            return self.name(text)
+        if k == "call":
             return self.call(e)
-        if isinstance(e, A.Index):
+        if k == "index":
             return self.index(e)
-        if isinstance(e, A.Member):
-            raise UnsupportedQuery(f"unknown name {unparse(e)!r} in a query expression")
-        if isinstance(e, A.Unary):
-            f, b, c = self.compile(e.operand)
+        if k == "unary":
+            f, b, c = self.compile(e.args[0])
             if e.op == "!":
                 return (lambda env: ~_truth(f(env))), True, c
             if e.op == "-":
                 return (lambda env: -_num(f(env))), False, c
             return (lambda env: _num(f(env))), False, c
-        if isinstance(e, A.Binary):
+        if k == "binary":
             return self.binary(e)
-        if isinstance(e, A.Conditional):
-            fc, _, cc = self.compile(e.condition)
-            ft, bt, ct = self.compile(e.then)
-            fo, bo, co = self.compile(e.otherwise)
+        if k == "ternary":
+            fc, _, cc = self.compile(e.args[0])
+            ft, bt, ct = self.compile(e.args[1])
+            fo, bo, co = self.compile(e.args[2])
 
             def conditional(env):
                 c = _truth(fc(env))
@@ -300,30 +302,32 @@ class _Compiler:
         raise UnsupportedQuery(f"unknown name {name!r} in a query expression (known: {known}, collide(), "
                                "offroad(), goal(), dist_goal())")
 
-    def call(self, e: A.Call) -> tuple[Callable, bool, bool]:
-        if e.function in _PREDICATES:
+    def call(self, e: Expr) -> tuple[Callable, bool, bool]:
+        function = e.value
+        if function in _PREDICATES:
             if e.args:
-                raise UnsupportedQuery(f"{e.function}() takes no arguments")
-            which = _PREDICATES[e.function]
+                raise UnsupportedQuery(f"{function}() takes no arguments")
+            which = _PREDICATES[function]
             return (lambda env: env.predicate(which)), True, False
-        if e.function == "dist_goal":
+        if function == "dist_goal":
             if e.args:
                 raise UnsupportedQuery("dist_goal() takes no arguments")
             return (lambda env: env.distance()), False, False
-        if e.function in _FUNCTIONS:
-            lo, hi, np_fn = _FUNCTIONS[e.function]
+        if function in _FUNCTIONS:
+            lo, hi, np_fn = _FUNCTIONS[function]
             if not lo <= len(e.args) <= hi:
-                raise UnsupportedQuery(f"{e.function}() takes {lo} argument{'s' if lo > 1 else ''}")
+                raise UnsupportedQuery(f"{function}() takes {lo} argument{'s' if lo > 1 else ''}")
             parts = [self.compile(a) for a in e.args]
             fns = [p[0] for p in parts]
             constant = all(p[2] for p in parts)
             return (lambda env: np_fn(*(_num(f(env)) for f in fns))), False, constant
-        raise UnsupportedQuery(f"unknown function {e.function}() in a query expression")
+        raise UnsupportedQuery(f"unknown function {function}() in a query expression")
 
-    def index(self, e: A.Index) -> tuple[Callable, bool, bool]:
-        if not (isinstance(e.target, A.Name) and e.target.text == "state"):
+    def index(self, e: Expr) -> tuple[Callable, bool, bool]:
+        target, i_expr = e.args
+        if not (target.kind == "id" and target.value == "state"):
             raise UnsupportedQuery(f"unsupported indexing {unparse(e)!r} (only state[i])")
-        fi, _, ci = self.compile(e.index)
+        fi, _, ci = self.compile(i_expr)
         if not ci:
             raise UnsupportedQuery("the index of state[i] must be a constant")
         i = fi(None)
@@ -332,9 +336,9 @@ class _Compiler:
             raise UnsupportedQuery(f"state[{j}] is out of range (the state has {len(self.labels)} dimensions)")
         return (lambda env: env.states[:, j]), False, False
 
-    def binary(self, e: A.Binary) -> tuple[Callable, bool, bool]:
-        fl, _, cl = self.compile(e.left)
-        fr, _, cr = self.compile(e.right)
+    def binary(self, e: Expr) -> tuple[Callable, bool, bool]:
+        fl, _, cl = self.compile(e.args[0])
+        fr, _, cr = self.compile(e.args[1])
         c = cl and cr
         op = e.op
         if op in ("&&", "||", "imply"):
@@ -416,17 +420,15 @@ def _num(v) -> np.ndarray:
     return v.astype(np.int64) if v.dtype == np.bool_ else v
 
 
-def _atom(e: A.Expr) -> Optional[str]:
-    if isinstance(e, A.Call) and not e.args:
-        return f"{e.function}()"
-    if isinstance(e, A.Name):
-        return e.text
-    return None
+def _atom(e: Expr) -> Optional[str]:
+    if e.kind == "call" and not e.args:
+        return f"{e.value}()"
+    return dotted(e)
 
 
-def _negated(e: A.Expr) -> Optional[str]:
-    if isinstance(e, A.Unary) and e.op == "!":
-        return _atom(e.operand)
+def _negated(e: Expr) -> Optional[str]:
+    if e.kind == "unary" and e.op == "!":
+        return _atom(e.args[0])
     return None
 
 
@@ -434,31 +436,32 @@ _PREC = {"imply": 1, "||": 2, "&&": 3, "==": 4, "!=": 4, "<": 5, "<=": 5, ">": 5
          "*": 7, "/": 7, "%": 7}
 
 
-def unparse(e: A.Expr, parent: int = 0) -> str:
+def unparse(e: Expr, parent: int = 0) -> str:
     """Query text of an expression (fully reparsable)."""
-    if isinstance(e, A.Num):
+    k = e.kind
+    if k in ("int", "double"):
         return repr(e.value) if isinstance(e.value, float) and not math.isinf(e.value) else str(e.value)
-    if isinstance(e, A.Bool):
+    if k == "bool":
         return "true" if e.value else "false"
-    if isinstance(e, A.Name):
-        return e.text
-    if isinstance(e, A.Call):
-        return f"{e.function}({', '.join(unparse(a) for a in e.args)})"
-    if isinstance(e, A.Index):
-        return f"{unparse(e.target, 9)}[{unparse(e.index)}]"
-    if isinstance(e, A.Member):
-        return f"{unparse(e.target, 9)}.{e.name}"
-    if isinstance(e, A.Unary):
-        operand = unparse(e.operand, 8)
+    if k == "id":
+        return e.value
+    if k == "call":
+        return f"{e.value}({', '.join(unparse(a) for a in e.args)})"
+    if k == "index":
+        return f"{unparse(e.args[0], 9)}[{unparse(e.args[1])}]"
+    if k == "member":
+        return f"{unparse(e.args[0], 9)}.{e.value}"
+    if k == "unary":
+        operand = unparse(e.args[0], 8)
         if e.op in "+-" and operand[:1] in "+-":  # "-(-x)": "--x" is a decrement
             operand = f"({operand})"
         return f"{e.op}{operand}"
-    if isinstance(e, A.Binary):
+    if k == "binary" and e.op in _PREC:
         p = _PREC[e.op]
         op = f" {e.op} "
-        text = unparse(e.left, p) + op + unparse(e.right, p + 1)
+        text = unparse(e.args[0], p) + op + unparse(e.args[1], p + 1)
         return f"({text})" if p < parent else text
-    if isinstance(e, A.Conditional):
-        text = f"{unparse(e.condition, 1)} ? {unparse(e.then)} : {unparse(e.otherwise)}"
+    if k == "ternary":
+        text = f"{unparse(e.args[0], 1)} ? {unparse(e.args[1])} : {unparse(e.args[2])}"
         return f"({text})" if parent else text
     return repr(e)

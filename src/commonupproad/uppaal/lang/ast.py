@@ -15,14 +15,22 @@ from .types import Type
 
 @dataclass
 class Node:
-    line: int
-    col: int
+    #: the position in the parsed text (1-based; a query's lines count from its file's first line); two
+    #: trees are equal when their structure is, wherever they were written
+    line: int = field(compare=False)
+    col: int = field(compare=False)
+
+    @property
+    def pos(self) -> tuple[int, int]:
+        return (self.line, self.col)
 
 
 @dataclass
 class Expr(Node):
-    # kinds: int double bool id call index member unary binary assign ternary
+    # kinds: int double bool string id call index member unary binary assign ternary
     #        postfix prefix deriv quant initlist comma
+    # value: the literal (int double bool string), the name (id, call: also op), the field (member),
+    #        the bound variable (quant: (name, TypeSpec, line, col)); args: the operands in order
     kind: str
     op: str = ""
     args: list = field(default_factory=list)
@@ -112,3 +120,59 @@ def iter_exprs(node) -> Iterator[Expr]:
                     stack.append(n.value)
             else:
                 stack.extend(reversed([getattr(n, f.name) for f in fields(n)]))
+
+
+def dotted(e: Expr) -> Optional[str]:
+    """``a.b.c`` for a name or a chain of field accesses on a name (how queries name process members and
+    the paper's ``dStateEgo.detection.collide``), None for anything else."""
+    parts = []
+    while e.kind == "member":
+        parts.append(e.value)
+        e = e.args[0]
+    if e.kind != "id":
+        return None
+    parts.append(e.value)
+    return ".".join(reversed(parts))
+
+
+# -- building trees in code (positions 0:0) --------------------------------------------------------------
+def num(value) -> Expr:
+    """An int or double literal."""
+    return Expr(0, 0, "double" if isinstance(value, float) else "int", value=value)
+
+
+def boolean(value: bool) -> Expr:
+    return Expr(0, 0, "bool", value=bool(value))
+
+
+def name(text: str) -> Expr:
+    """A name; ``a.b`` is the field access ``b`` on ``a``."""
+    head, *rest = text.split(".")
+    e = Expr(0, 0, "id", value=head)
+    for part in rest:
+        e = Expr(0, 0, "member", ".", [e], part)
+    return e
+
+
+def call(function: str, *args: Expr) -> Expr:
+    return Expr(0, 0, "call", function, list(args), function)
+
+
+def index(target: Expr, i: Expr) -> Expr:
+    return Expr(0, 0, "index", "[]", [target, i])
+
+
+def member(target: Expr, field_name: str) -> Expr:
+    return Expr(0, 0, "member", ".", [target], field_name)
+
+
+def unary(op: str, operand: Expr) -> Expr:
+    return Expr(0, 0, "unary", op, [operand])
+
+
+def binary(op: str, left: Expr, right: Expr) -> Expr:
+    return Expr(0, 0, "binary", op, [left, right])
+
+
+def conditional(condition: Expr, then: Expr, otherwise: Expr) -> Expr:
+    return Expr(0, 0, "ternary", "?", [condition, then, otherwise])

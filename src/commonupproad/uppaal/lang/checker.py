@@ -120,6 +120,24 @@ def check_model(source) -> CheckResult:
     return res
 
 
+def check_property(model: CheckedModel, e: Expr) -> list:
+    """Type the state property ``e`` of a query in the scope of the checked ``model`` (its global
+    declarations, its processes' locations and variables as ``P.loc`` / ``P.x``, and ``deadlock``): every
+    node gets its type; the problems are returned as diagnostics at the query's line:column."""
+    diags: list = []
+    checker = Checker(diags)
+    checker.where = "query"
+    scope = Scope(model.scope, "query")
+    for pname, tname in model.processes:
+        tmpl = model.template(tname)
+        if tmpl is not None and model.scope.lookup(pname) is None:
+            scope.add(Symbol(pname, "process", value=tmpl))
+    if scope.lookup("deadlock") is None:
+        scope.add(Symbol("deadlock", "var", BOOL.with_(const=True)))
+    checker.expr(e, scope)
+    return diags
+
+
 def _locate(d: Diagnostic, model) -> Diagnostic:
     """``d`` with its absolute position in the XML file, from the place it names."""
     origin, line = _place_origin(d.where, model)
@@ -565,6 +583,10 @@ class Checker:
             el = bt.elem
             return (el.with_(const=True) if bt.const and not el.const else el), lv
         if k == "member":
+            if e.args[0].kind == "id":
+                psym = scope.lookup(e.args[0].value)
+                if psym is not None and psym.kind == "process":
+                    return self.process_member(e, psym), True
             bt, lv = self.typed(e.args[0], scope)
             if bt.kind == "error":
                 return ERROR, lv
@@ -644,6 +666,19 @@ class Checker:
             return BOOL, False
         self.error(e, f"unsupported expression '{k}'")
         return ERROR, False
+
+    def process_member(self, e: Expr, psym: Symbol) -> Type:
+        """``P.loc`` (true in the states where process P is at location loc) or ``P.x`` (P's variable or
+        parameter x), in a query."""
+        tmpl: CheckedTemplate = psym.value
+        e.args[0].type = Type("process", name=psym.name)
+        if e.value in tmpl.locations:
+            return BOOL
+        sym = tmpl.scope.symbols.get(e.value)
+        if sym is not None and sym.kind == "var":
+            return sym.type
+        self.error(e, f"process '{psym.name}' has no location or variable '{e.value}'")
+        return ERROR
 
     def require_modifiable(self, target: Expr, t: Type, lv: bool, what: str) -> bool:
         if t.kind == "error":

@@ -1,81 +1,17 @@
-"""Typed syntax of UPPAAL queries and of the state properties in them (immutable dataclasses), as the
-language front end's query grammar (``uppaal.lang.query``) builds them."""
+"""The parts of UPPAAL queries around their state properties (immutable dataclasses), as the language
+front end's query grammar (``uppaal.lang.query``) builds them: path formulas, ``control:``, ``minE``/``maxE``,
+``simulate``, strategies and ``under``.
+
+A state property is an expression of the one syntax tree of declarations and expressions
+(:class:`~commonupproad.uppaal.lang.ast.Expr`); checked in a model's scope
+(:func:`~commonupproad.uppaal.lang.checker.check_property`) every node of it carries its type.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Optional, Union
 
-
-# --------------------------------------------------------------------------- expressions
-@dataclass(frozen=True)
-class Num:
-    value: Union[int, float]
-    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
-
-
-@dataclass(frozen=True)
-class Bool:
-    value: bool
-    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
-
-
-@dataclass(frozen=True)
-class Name:
-    """An identifier, possibly dotted (``dStateEgo.detection.collide``) or indexed."""
-
-    parts: tuple[str, ...]
-    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
-
-    @property
-    def text(self) -> str:
-        return ".".join(self.parts)
-
-
-@dataclass(frozen=True)
-class Index:
-    target: "Expr"
-    index: "Expr"
-    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
-
-
-@dataclass(frozen=True)
-class Member:
-    target: "Expr"
-    name: str
-    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
-
-
-@dataclass(frozen=True)
-class Call:
-    function: str
-    args: tuple["Expr", ...] = ()
-    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
-
-
-@dataclass(frozen=True)
-class Unary:
-    op: str  # "!", "-", "+"
-    operand: "Expr"
-    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
-
-
-@dataclass(frozen=True)
-class Binary:
-    op: str  # "||", "&&", "imply", "==", "!=", "<", "<=", ">", ">=", "+", "-", "*", "/", "%"
-    left: "Expr"
-    right: "Expr"
-    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
-
-
-@dataclass(frozen=True)
-class Conditional:
-    condition: "Expr"
-    then: "Expr"
-    otherwise: "Expr"
-    pos: tuple = field(default=(0, 0), compare=False, repr=False)  # (line, column) in the query text
-
-
-Expr = Union[Num, Bool, Name, Index, Member, Call, Unary, Binary, Conditional]
+from .ast import Expr
 
 
 # ------------------------------------------------------------------------------ queries

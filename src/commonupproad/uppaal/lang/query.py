@@ -7,7 +7,8 @@
     PATH := A[] EXPR | A<> EXPR | E[] EXPR | E<> EXPR | A[ EXPR U EXPR ] | E[ EXPR U EXPR ]
 
 State properties are the side-effect-free part of UPPAAL's expressions, parsed by the declaration
-grammar (:class:`~commonupproad.uppaal.lang.parser.Parser`) and given as the typed syntax of
+grammar (:class:`~commonupproad.uppaal.lang.parser.Parser`) into the same syntax tree
+(:class:`~commonupproad.uppaal.lang.ast.Expr`), inside the query wrappers of
 :mod:`~commonupproad.uppaal.lang.formula`.  Syntax errors raise :class:`QuerySyntaxError` with
 line:column and a caret.
 """
@@ -20,7 +21,7 @@ from typing import Optional
 from ...errors import InputError
 from ...nesting import MAX_TREE_DEPTH, nesting_message, tree_depth
 from . import formula as A
-from .ast import Expr, Node
+from .ast import Expr, Node, iter_exprs
 from .lexer import Token
 from .parser import ParseError, Parser
 
@@ -229,11 +230,11 @@ class QueryParser(Parser):
 
     # -------------------------------------------------------------- expressions
     def expr(self) -> A.Expr:
-        """One state property: the declaration grammar's conditional expression, as typed syntax."""
+        """One state property: the declaration grammar's conditional expression (untyped until checked)."""
         e = self._nest(self.parse_ternary)
         if tree_depth(e, _expr_children) > MAX_TREE_DEPTH:
             raise ParseError(nesting_message(MAX_TREE_DEPTH, "query syntax tree"), e.line, e.col)
-        return typed(e, self.line_offset)
+        return state_property(e, self.line_offset)
 
 
 def _expr_children(e):
@@ -244,54 +245,43 @@ def _fail(e: Expr, message: str):
     raise ParseError(message, e.line, e.col)
 
 
-def typed(e: Expr, line_offset: int = 0) -> A.Expr:
-    """The typed syntax of a side-effect-free expression of the declaration grammar (ParseError at the
-    first construct a state property cannot hold); ``pos`` is each node's (line + line_offset, column)."""
-    k = e.kind
-    pos = (e.line + line_offset, e.col)
+def state_property(e: Expr, line_offset: int = 0) -> Expr:
+    """``e`` as a state property: the side-effect-free part of the expression grammar (ParseError at the
+    first construct a state property cannot hold), its lines moved by ``line_offset`` (the query's first
+    line in its file, minus one)."""
+    for x in iter_exprs(e):
+        _allowed(x)
+        x.line += line_offset
+    return e
 
-    def sub(x):
-        return typed(x, line_offset)
+
+def _allowed(e: Expr) -> None:
+    k = e.kind
     if k == "int":
         if not abs(e.value) < 2 ** 63:
             _fail(e, f"the constant {e.value} is out of range (at most 2^63 in magnitude, finite)")
-        return A.Num(e.value, pos)
-    if k == "double":
+    elif k == "double":
         if not (math.isfinite(e.value) and abs(e.value) < 2 ** 63):
             _fail(e, "the constant is out of range (at most 2^63 in magnitude, finite)")
-        return A.Num(e.value, pos)
-    if k == "bool":
-        return A.Bool(e.value, pos)
-    if k == "id":
+    elif k in ("id", "call"):
         if e.value in _NOT_NAMES:
             _fail(e, f"expected an expression, found {e.value!r}")
-        return A.Name((e.value,), pos)
-    if k == "call":
-        if e.value in _NOT_NAMES:
-            _fail(e, f"expected an expression, found {e.value!r}")
-        return A.Call(e.value, tuple(sub(a) for a in e.args), pos)
-    if k == "index":
-        return A.Index(sub(e.args[0]), sub(e.args[1]), pos)
-    if k == "member":
-        target = sub(e.args[0])
-        if isinstance(target, A.Name):  # a.b.c without indexing is one dotted name
-            return A.Name(target.parts + (e.value,), target.pos)
-        return A.Member(target, e.value, pos)
-    if k == "unary" and e.op in ("!", "-", "+"):
-        return A.Unary(e.op, sub(e.args[0]), pos)
-    if k == "binary" and e.op in _BINARY:
-        return A.Binary(e.op, sub(e.args[0]), sub(e.args[1]), pos)
-    if k == "ternary":
-        return A.Conditional(sub(e.args[0]), sub(e.args[1]), sub(e.args[2]), pos)
-    if k in ("assign", "prefix", "postfix"):
+    elif k in ("bool", "index", "member", "ternary"):
+        pass
+    elif k == "unary" and e.op in ("!", "-", "+"):
+        pass
+    elif k == "binary" and e.op in _BINARY:
+        pass
+    elif k in ("assign", "prefix", "postfix"):
         _fail(e, f"'{e.op}' changes the state: a query's expressions have no side effects")
-    if k == "quant":
+    elif k == "quant":
         _fail(e, f"'{e.op}' is not supported in queries")
-    if k == "deriv":
+    elif k == "deriv":
         _fail(e, "a derivative (x') is not a state property")
-    if k == "string":
+    elif k == "string":
         _fail(e, "a string is not a state property")
-    _fail(e, f"operator '{e.op or k}' is not supported in queries")
+    else:
+        _fail(e, f"operator '{e.op or k}' is not supported in queries")
 
 
 # ------------------------------------------------------------------------ entry points

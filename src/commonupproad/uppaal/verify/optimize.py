@@ -16,6 +16,7 @@ import sys
 from ...engine.deadline import Ticker
 from ...errors import InputError
 from ..lang import formula as A
+from ..lang.ast import dotted
 from .queries import Strategy
 
 
@@ -48,9 +49,10 @@ def compile_optimize(net, f: A.Optimize, pc) -> dict:
 
 def _hybrid(net, e):
     """(query name, symbol) of a top-level hybrid clock, else (None, None)."""
-    if not isinstance(e, A.Name) or len(e.parts) > 2:
+    text = dotted(e)
+    if text is None or text.count(".") > 1:
         return None, None
-    parts = e.parts
+    parts = text.split(".")
     proc = next((p for p in net.processes if p.name == parts[0]), None)
     if proc is not None and len(parts) == 2:
         sym = proc.scope.names.get(parts[1])

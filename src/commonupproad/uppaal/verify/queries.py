@@ -9,6 +9,8 @@ from typing import Optional
 
 from ...errors import InputError
 from ..lang import formula as A
+from ..lang.ast import Expr, dotted
+from ..lang.checker import Checker, CheckedModel, check_property
 from ...query.expressions import unparse
 from ...query.model import QueryResult
 from ..evaluate.values import VT
@@ -35,16 +37,23 @@ class Compiled:
 
 # =================================================================== state properties
 class PropertyCompiler:
-    """Query expressions -> Python functions of the state tuple ``_S``."""
+    """Query expressions -> Python functions of the state tuple ``_S``.
 
-    def __init__(self, net: Network, where: str, source: Optional[str] = None):
+    Each expression is typed first by the language checker in the model's scope (``checked``: the
+    model's :class:`~..lang.checker.CheckedModel`); the code reads those types (int or double arithmetic,
+    clocks) and takes from the network only where each variable is stored."""
+
+    def __init__(self, net: Network, where: str, source: Optional[str] = None,
+                 checked: Optional[CheckedModel] = None):
         self.net = net
         self.where = where
         self.source = source  # where the query text is (file, ``-q N``), for line:column in messages
+        self.checked = checked if checked is not None else checked_model(net)
         self.at: list = []  # (line, column) of the query and of the expressions being compiled
         self.constants: list[int] = []
         self.ns = {"_qdiv": _qdiv, "_qmod": _qmod, "_load": net.load}
         self.n = 0
+        self.depth = 0  # of the expression being compiled (0: a query's whole expression)
 
     def fail(self, message: str):
         pos = next((p for p in reversed(self.at) if p and p[0]), None)
@@ -52,7 +61,7 @@ class PropertyCompiler:
             raise UnsupportedQuery(f"{self.source}:{pos[0]}:{pos[1]}: {message}")
         raise UnsupportedQuery(f"{self.where}: {message}")
 
-    def compile(self, e: A.Expr):
+    def compile(self, e: Expr):
         code, _ = self.expr(e)
         src = f"def _q(_S):\n    return {code}\n"
         exec(compile(src, "<uppaal query>", "exec"), self.ns)
@@ -121,27 +130,28 @@ class PropertyCompiler:
 
     def _path(self, e):
         """An lvalue-like expression: ('@', first leaf, VT, shown) / ('=', value, VT, shown) / (code, VT)."""
-        if isinstance(e, A.Name):
-            return self._resolve(e.parts)
-        if isinstance(e, A.Member):
-            base = self._path(e.target)
-            if base[0] not in ("@", "="):
+        text = dotted(e)
+        if text is not None:
+            return self._resolve(tuple(text.split(".")))
+        if e.kind == "member":
+            base = self._path(e.args[0])
+            if base is None or base[0] not in ("@", "="):
                 self.fail("field access on a computed value")
             kind, a, t, shown = base
-            if t.kind != "struct" or t.field_index(e.name) < 0:
-                self.fail(f"'{shown}' has no field '{e.name}'")
-            k = t.field_index(e.name)
+            if t.kind != "struct" or t.field_index(e.value) < 0:
+                self.fail(f"'{shown}' has no field '{e.value}'")
+            k = t.field_index(e.value)
             if kind == "=":
-                return ("=", a[k], t.fields[k][1], f"{shown}.{e.name}")
-            return ("@", a + sum(_leaves(ft) for _, ft in t.fields[:k]), t.fields[k][1], f"{shown}.{e.name}")
-        if isinstance(e, A.Index):
-            base = self._path(e.target)
-            if base[0] not in ("@", "="):
+                return ("=", a[k], t.fields[k][1], f"{shown}.{e.value}")
+            return ("@", a + sum(_leaves(ft) for _, ft in t.fields[:k]), t.fields[k][1], f"{shown}.{e.value}")
+        if e.kind == "index":
+            base = self._path(e.args[0])
+            if base is None or base[0] not in ("@", "="):
                 self.fail("indexing a computed value")
             kind, a, t, shown = base
             if t.kind != "array":
                 self.fail(f"'{shown}' is not an array")
-            i = self._const_index(e.index)
+            i = self._const_index(e.args[1])
             if not 0 <= i < t.size:
                 self.fail(f"index {i} out of range [0,{t.size - 1}] of '{shown}'")
             if kind == "=":
@@ -150,7 +160,7 @@ class PropertyCompiler:
         return None
 
     def _const_index(self, e) -> int:
-        if isinstance(e, A.Num) and isinstance(e.value, int):
+        if e.kind == "int":
             return e.value
         code, t = self.expr(e)
         if "_S" in code:
@@ -160,39 +170,51 @@ class PropertyCompiler:
 
     # expressions ----------------------------------------------------------------------
     def expr(self, e) -> tuple:
-        self.at.append(getattr(e, "pos", None))
+        if not self.depth:  # a query's expression: typed once, in this model's scope
+            diags = check_property(self.checked, e)
+            if diags:
+                d = diags[0]
+                self.at.append((d.line, d.column))
+                self.fail(d.message)
+        self.at.append(e.pos)
+        self.depth += 1
         try:
             return self._expr(e)
         finally:
+            self.depth -= 1
             self.at.pop()
 
     def _expr(self, e) -> tuple:
-        if isinstance(e, A.Num):
-            return repr(e.value), VT("double") if isinstance(e.value, float) else VT("int", e.value, e.value)
-        if isinstance(e, A.Bool):
+        k = e.kind
+        if k == "int":
+            return repr(e.value), VT("int", e.value, e.value)
+        if k == "double":
+            return repr(e.value), VT("double")
+        if k == "bool":
             return ("True" if e.value else "False"), VT("bool", 0, 1)
-        if isinstance(e, (A.Name, A.Member, A.Index)):
+        if k in ("id", "member", "index"):
             return self._scalar(self._path(e))
-        if isinstance(e, A.Unary):
-            code, t = self.expr(e.operand)
+        if k == "unary":
+            code, t = self.expr(e.args[0])
             if e.op in ("!", "not"):
                 return f"(not {code})", VT("bool", 0, 1)
             return f"({e.op}{code})", t
-        if isinstance(e, A.Binary):
+        if k == "binary":
             return self.binary(e)
-        if isinstance(e, A.Conditional):
-            c, _ = self.expr(e.condition)
-            a, ta = self.expr(e.then)
-            b, _ = self.expr(e.otherwise)
+        if k == "ternary":
+            c, _ = self.expr(e.args[0])
+            a, ta = self.expr(e.args[1])
+            b, _ = self.expr(e.args[2])
             return f"({a} if {c} else {b})", ta
-        if isinstance(e, A.Call):
+        if k == "call":
             return self.call(e)
-        self.fail(f"unsupported expression {type(e).__name__}")
+        self.fail(f"unsupported expression '{k}'")
 
-    def binary(self, e: A.Binary) -> tuple:
+    def binary(self, e: Expr) -> tuple:
         op = e.op
-        a, ta = self.expr(e.left)
-        b, tb = self.expr(e.right)
+        left, right = e.args
+        a, ta = self.expr(left)
+        b, tb = self.expr(right)
         if op in ("&&", "and"):
             return f"({a} and {b})", VT("bool", 0, 1)
         if op in ("||", "or"):
@@ -200,13 +222,13 @@ class PropertyCompiler:
         if op == "imply":
             return f"((not {a}) or {b})", VT("bool", 0, 1)
         if op in ("<", "<=", ">", ">=", "==", "!="):
-            for t_clock, other, other_e in ((ta, tb, e.right), (tb, ta, e.left)):
-                if t_clock.kind == "clock":
-                    self.clock_constraint(op, other_e, other)
+            for clock, other, other_e in ((left, right, right), (right, left, left)):
+                if clock.type.kind == "clock":
+                    self.clock_constraint(op, other_e, other.type)
             return f"({a} {op} {b})", VT("bool", 0, 1)
-        if ta.kind == "clock" or tb.kind == "clock":
+        if left.type.kind == "clock" or right.type.kind == "clock":
             self.fail("clocks in queries may only be compared with constants (x ~ c)")
-        t = VT("double") if "d" in (ta.numeric_kind, tb.numeric_kind) else VT("int", -(2 ** 31), 2 ** 31 - 1)
+        t = VT("double") if e.type.kind == "double" else VT("int", -(2 ** 31), 2 ** 31 - 1)
         if op in ("/", "%"):
             what = f"{self.where}: {'division' if op == '/' else 'modulo'} by zero in {unparse(e)!r}"
             return f"{'_qdiv' if op == '/' else '_qmod'}({a}, {b}, {what!r})", t
@@ -214,7 +236,7 @@ class PropertyCompiler:
             return f"({a} {op} {b})", t
         self.fail(f"operator '{op}' is not supported in queries")
 
-    def clock_constraint(self, op: str, other_e, other_t: VT) -> None:
+    def clock_constraint(self, op: str, other_e, other_t) -> None:
         if op in ("<", ">", "!="):
             self.fail(f"strict clock constraint '{op}' in a query: integer-time verification is exact only "
                       "for closed constraints (<=, >=, ==)")
@@ -228,22 +250,28 @@ class PropertyCompiler:
             self.fail(f"clock bound {v} is not an integer: digitisation cannot treat it exactly")
         self.constants.append(int(v))
 
-    def call(self, e: A.Call) -> tuple:
-        sym = self.net.global_scope.lookup(e.function)
+    def call(self, e: Expr) -> tuple:
+        function = e.value
+        sym = self.net.global_scope.lookup(function)
         if sym is None or sym.kind != "func":
-            self.fail(f"unknown function '{e.function}'")
+            self.fail(f"unknown function '{function}'")
         if len(e.args) != len(sym.params):
-            self.fail(f"'{e.function}' takes {len(sym.params)} argument(s)")
+            self.fail(f"'{function}' takes {len(sym.params)} argument(s)")
         args = []
         for a, (pname, pt, ref) in zip(e.args, sym.params):
             if ref or not pt.scalar:
-                self.fail(f"'{e.function}': only scalar value parameters can be passed in queries")
+                self.fail(f"'{function}': only scalar value parameters can be passed in queries")
             args.append(self.expr(a)[0])
         self.n += 1
         fname = f"_f{self.n}"
         self.ns[fname] = self.net.ns[sym.py]
         t = sym.t if sym.t.kind != "void" else VT("bool", 0, 1)
         return f"(_load(_S), {fname}({', '.join(args)}))[1]", t
+
+
+def checked_model(net: Network) -> CheckedModel:
+    """The typed syntax trees of the network's model and its scopes (in which queries are typed)."""
+    return Checker([]).check(net.model)
 
 
 def _leaves(t: VT) -> int:

@@ -14,7 +14,7 @@ from ...query.model import QueryResult
 from ..lang.query import QuerySyntaxError, parse_query, parse_query_file
 from . import graph as G
 from .network import Network, build_network
-from .queries import PropertyCompiler, Strategy, UnsupportedQuery
+from .queries import PropertyCompiler, Strategy, UnsupportedQuery, checked_model
 
 SATISFIED, NOT_SATISFIED, INCONCLUSIVE = "satisfied", "not satisfied", "inconclusive"
 
@@ -88,6 +88,7 @@ class Verifier:
         self.deadline: Optional[Deadline] = None  # of the query being answered
         self.unfinished: set = set()  # strategies whose defining query was inconclusive
         self.seed = seed  # of simulate
+        self.checked = None  # the model's typed syntax trees, in whose scope queries are typed
 
     # ------------------------------------------------------------------ preparation
     def prepare(self, queries: Sequence[VerifierQuery]) -> None:
@@ -98,7 +99,9 @@ class Verifier:
             if vq.query is None or vq.error:
                 continue
             try:
-                pc = PropertyCompiler(self.net, vq.where, vq.source)
+                if self.checked is None:
+                    self.checked = checked_model(self.net)
+                pc = PropertyCompiler(self.net, vq.where, vq.source, self.checked)
                 pc.at.append((vq.query.line, 1))  # the query itself: where its refusals point
                 vq.compiled = self._compile(vq.query, pc)
                 bound = max([bound] + pc.constants)

@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 from ...errors import InputError
-from ..lang import formula as A
 from ..lang.ast import Expr, dotted
 from ..lang.checker import Checker, CheckedModel, check_property
 from ...query.expressions import unparse

@@ -180,3 +180,19 @@ def test_random_networks_successors_equal_reference(xml):
     assert g.succ == r.succ
     assert g.delay == r.delay
     assert_same_successors(net, g.states)
+
+
+def test_touched_variables_cover_callees_references_and_shadowed_names():
+    """What an update may touch: globals named by its callees and passed as references, and a global
+    whose name a local shadows elsewhere in the same function (a superset is safe; a missing variable
+    would leave a stale value in the namespace)."""
+    decl = ("int a = 0; int b = 0; int c = 0; int d = 0;"
+            "void bump(int &amp;r) { r = (r + 1) % 3; }"
+            "void f() { bump(b); a = c; { int d = 5; d = d + 1; } }")
+    t = template("P", [("x", "X"), ("y", "Y")], [("x", "y", {"assignment": "f()"}), ("y", "x", {})], "x")
+    net = build_network(nta(decl, t, "system P;"))
+    upd = net.processes[0].edges[0][0].update
+    assert net.touched(upd) == frozenset({"g_a", "g_b", "g_c", "g_d"})
+    g = explore(net)
+    assert len(g) == 6  # b cycles through 0, 1, 2 in X and Y
+    assert assert_same_successors(net, g.states) > 0

@@ -247,3 +247,42 @@ def _loops(node) -> bool:
         kids = list(node.body) + ([node.extra] if node.kind == "if" and node.extra is not None else [])
         return any(_loops(k) for k in kids if isinstance(k, Stmt))
     return False
+
+
+def touched_globals(sym, seen: dict | None = None):
+    """The python names of every non-constant global that ``sym`` (a compiled function: a guard,
+    update or invariant) names, directly or in the functions it calls: a superset of what it reads
+    and writes.  None when some name cannot be resolved (no claim is made)."""
+    seen = {} if seen is None else seen
+    if sym.py in seen:
+        return seen[sym.py] if seen[sym.py] is not None else set()  # recursion: its names come in once
+    d, scope = sym.decl, sym.decl_scope
+    if d is None or scope is None:
+        return None
+    seen[sym.py] = None
+    ids, calls = [], []
+    _walk(d.body, ids, calls)
+    local = {p.name for p in d.params}
+    _local_names(d.body, local)
+    out: set = set()
+    for name in ids:
+        s = scope.lookup(name)
+        if s is not None and s.kind == "gvar":
+            if not s.t.const:
+                out.add(s.py)  # even where a local of the same name may shadow it: a superset
+        elif name in local:
+            continue
+        elif s is None or s.kind not in ("const", "func", "type", "chan"):
+            return None
+    for name in calls:
+        s = scope.lookup(name)
+        if s is None:
+            continue  # a built-in
+        if s.kind != "func":
+            return None
+        inner = touched_globals(s, seen)
+        if inner is None:
+            return None
+        out |= inner
+    seen[sym.py] = out
+    return out

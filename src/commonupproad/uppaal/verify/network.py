@@ -133,6 +133,10 @@ class Network:
         self.memoised: list = []
         self.cost = None  # (python name of a hybrid clock, rate functions per (process, location)) or None
         self._plans: dict = {}  # location vector -> _Plan (False: the reference enumeration)
+        self._var_code: dict = {}  # state variable -> (its line of _vunpack, first slot, end slot)
+        self._pack_exprs: list = []  # source reading leaf k (state slot nproc + k) from the namespace
+        self._touched: dict = {}  # label function -> frozenset of state variables it may touch, or None
+        self._partial: dict = {}  # ("load" / "read", variables) -> generated function
 
     # ------------------------------------------------------------------ layout
     @property
@@ -147,6 +151,7 @@ class Network:
             self.var_types[py] = t
             names.append(py)
             unpack.append(f"    {py} = {self._rebuild(t, py, readable, pack, clocks)}")
+            self._var_code[py] = (unpack[-1], self.var_index[py], self.nproc + len(pack))
         self.has_clocks = bool(clocks)
         self._clocks, self._names = clocks, names
         glob = [f"    global {', '.join(names)}"] if names else []
@@ -156,6 +161,7 @@ class Network:
         text = re.sub(r"@(\d+)@", lambda m: f"_S[{int(m.group(1)) + offset}]", "\n".join(src) + "\n")
         exec(compile(text, "<uppaal network layout>", "exec"), self.ns)
         self._pack, self._unpack = self.ns["_vpack"], self.ns["_vunpack"]
+        self._pack_exprs = pack
         self.set_clock_bound(self.clock_bound)
 
     def set_clock_bound(self, bound: int) -> None:
@@ -193,6 +199,61 @@ class Network:
     def load(self, state: tuple) -> None:
         """Write ``state`` into the namespace (fresh lists: updates may change them in place)."""
         self._unpack(state)
+
+    def touched(self, fn) -> Optional[frozenset]:
+        """The state variables a guard, update or invariant may read or write (every non-constant
+        global its code and its callees name); None when that cannot be said (then the whole state
+        is loaded and read around it)."""
+        if fn not in self._touched:
+            from .memo import touched_globals
+
+            sym = getattr(fn, "label_sym", None)
+            names = touched_globals(sym) if sym is not None else None
+            if names is not None and not all(py in self._var_code for py in names):
+                names = None
+            self._touched[fn] = None if names is None else frozenset(names)
+        return self._touched[fn]
+
+    def partial_load(self, names: frozenset):
+        """A function writing the variables ``names`` of a state into the namespace (fresh lists),
+        the others left as they are; None for no variable."""
+        if not names:
+            return None
+        key = ("load", names)
+        fn = self._partial.get(key)
+        if fn is None:
+            order = sorted(names, key=lambda py: self._var_code[py][1])
+            lines = [f"def _vload(_S):", f"    global {', '.join(order)}"]
+            offset = self.nproc
+            for py in order:
+                lines.append(re.sub(r"@(\d+)@", lambda m: f"_S[{int(m.group(1)) + offset}]", self._var_code[py][0]))
+            fn = self._partial[key] = self._exec("\n".join(lines) + "\n", "_vload")
+        return fn
+
+    def partial_read(self, names: frozenset):
+        """A function of a state returning its leaves with those of the variables ``names`` read from
+        the namespace (what ``_vpack`` would give when only they may differ from the state)."""
+        key = ("read", names)
+        fn = self._partial.get(key)
+        if fn is None:
+            n = self.nproc
+            spans = sorted((self._var_code[py][1], self._var_code[py][2]) for py in names)
+            pieces, prev = [], n
+            for a, b in spans:
+                if a == b:
+                    continue  # only hybrid clocks: not part of the state
+                if a > prev:
+                    pieces.append(f"_S[{prev}:{a}]")
+                pieces.append("(" + "".join(f"{self._pack_exprs[k - n]}, " for k in range(a, b)) + ")")
+                prev = b
+            pieces.append(f"_S[{prev}:]")
+            fn = self._partial[key] = self._exec(f"def _vread(_S):\n    return {' + '.join(pieces)}\n", "_vread")
+        return fn
+
+    def _exec(self, text: str, name: str):
+        code: dict = {}
+        exec(compile(text, "<uppaal network layout>", "exec"), self.ns, code)
+        return code[name]
 
     # ------------------------------------------------------------- successors
     def invariants_hold(self, locs) -> bool:
@@ -340,12 +401,16 @@ class _Plan:
     that an evaluation error is raised where the reference raises it.  A move is a tuple of enabled
     ``(process, edge, select)`` entries; its target locations, the invariants to check there, its
     updates, whether the controller owns it and whether the committed-location rule drops it depend
-    on the location vector and the set of enabled entries only, and are kept per such set.  The
-    namespace is loaded from the state again only where a guard, update or invariant has run since
-    it was last loaded.
+    on the location vector and the set of enabled entries only, and are kept per such set.
+
+    Between moves the namespace is brought back to the state only where the model code that ran
+    since may have changed it (the variables its guards, updates and invariants name, see
+    :meth:`Network.touched`), and a successor reads back only what its move may have changed: the
+    other leaves are the state's.  Where that cannot be said, the whole state is loaded and read.
     """
 
-    __slots__ = ("locs", "committed", "urgent", "delay_invariants", "entries", "static", "cache", "delay_ok")
+    __slots__ = ("locs", "committed", "urgent", "delay_invariants", "entries", "static", "cache", "delay_ok",
+                 "guard_touched")
 
     @staticmethod
     def make(net: "Network", locs: tuple):
@@ -370,11 +435,13 @@ class _Plan:
         plan.delay_invariants = [inv for inv in (net.processes[pi].locations[li].invariant
                                                  for pi, li in enumerate(locs)) if inv is not None]
         plan.delay_ok = not committed and not urgent
+        plan.guard_touched = _union(net, [e.guard for _, e, _, g, _, _ in entries if g is not None])
         return plan
 
     def moves(self, net: "Network", enabled: tuple) -> tuple:
-        """(moves, urgent synchronisation) of the enabled entries (indices into ``entries``), as the
-        reference builds them, each move with its precomputed facts."""
+        """(moves, urgent synchronisation, how to reload before the delay) of the enabled entries
+        (indices into ``entries``), as the reference builds them, each move with its precomputed
+        facts."""
         internal, sends, recvs = [], {}, {}
         for k in enabled:
             pi, e, sel, _, channel, send = self.entries[k]
@@ -406,6 +473,7 @@ class _Plan:
         procs = net.processes
         locs = self.locs
         out = []
+        dirty = frozenset() if self.static else self.guard_touched  # what may differ from the state now
         for move in moves:
             if self.committed and not any(procs[pi].locations[locs[pi]].committed for pi, _, _ in move):
                 continue
@@ -417,13 +485,18 @@ class _Plan:
                 new[pi] = e.target
             invs = [inv for inv in (procs[pi].locations[li].invariant for pi, li in enumerate(new))
                     if inv is not None]
-            out.append((move, tuple(new), tuple(updates), tuple(invs), any(e.controllable for _, e, _ in move)))
-        return tuple(out), urgent_sync
+            touched = _union(net, [u for u, _, _, _ in updates] + invs)
+            load = _FULL if dirty is None else net.partial_load(dirty)
+            read = net._pack if touched is None else net.partial_read(touched)
+            out.append((move, tuple(new), tuple(updates), tuple(invs), any(e.controllable for _, e, _ in move),
+                        load, read, touched is not None))
+            dirty = touched
+        delay_load = _FULL if dirty is None else net.partial_load(dirty)
+        return tuple(out), urgent_sync, delay_load
 
     def successors(self, net: "Network", state: tuple) -> list:
         unpack = net._unpack
         unpack(state)
-        dirty = False  # a guard, update or invariant has run since the namespace was loaded
         if self.static:
             hit = self.cache.get(None)
             if hit is None:
@@ -432,7 +505,6 @@ class _Plan:
             enabled = []
             for k, (pi, e, sel, guard, _, _) in enumerate(self.entries):
                 if guard is not None:
-                    dirty = True
                     try:
                         if not guard(*sel):
                             continue
@@ -443,15 +515,16 @@ class _Plan:
             hit = self.cache.get(enabled)
             if hit is None:
                 hit = self.cache[enabled] = self.moves(net, enabled)
-        moves, urgent_sync = hit
+        moves, urgent_sync, delay_load = hit
         out = []
         cost = net.cost
         ns = net.ns
         pack = net._pack
-        for move, new, updates, invs, ctrl in moves:
-            if dirty or cost is not None:
+        for move, new, updates, invs, ctrl, load, read, partial in moves:
+            if cost is not None or load is _FULL:
                 unpack(state)
-            dirty = bool(updates or invs)
+            elif load is not None:
+                load(state)
             if cost is not None:
                 ns[cost[0]] = _PROBE
             for update, sel, pi, e in updates:
@@ -467,13 +540,15 @@ class _Plan:
                         break
                 if not ok:
                     continue
-                nxt = new + pack()
+                nxt = new + (read(state) if partial else pack())
             except EvaluationError as err:
                 raise net._abort(err, net.processes[move[0][0]], move[0][1], "invariant") from None
             out.append((nxt, ctrl, move, None if cost is None else _probed(ns[cost[0]])))
         if self.delay_ok and not urgent_sync:
-            if dirty or cost is not None:
+            if cost is not None or delay_load is _FULL:
                 unpack(state)
+            elif delay_load is not None:
+                delay_load(state)
             rate = None
             locs = self.locs
             if cost is not None:
@@ -498,6 +573,20 @@ class _Plan:
             except EvaluationError as err:
                 raise VerificationAborted(f"{net.path}: invariant after a delay: {err}") from None
         return out
+
+
+_FULL = object()  # load the whole state
+
+
+def _union(net: "Network", fns: list) -> Optional[frozenset]:
+    """The state variables any of ``fns`` may touch (None when one of them cannot be said)."""
+    out: frozenset = frozenset()
+    for fn in fns:
+        t = net.touched(fn)
+        if t is None:
+            return None
+        out |= t
+    return out
 
 
 _PROBE = 1.0e6
@@ -749,7 +838,9 @@ class _Builder:
             self.module.declare_func(d, scope, prefix=f"T{k}_")
         except EvaluationError as e:
             self.refuse(f"{what}: {e.message}", lb.origin, e.line, e.col, xml_line=lb.xml_line)
-        return self.net.ns[scope.names[fname].py]
+        fn = self.net.ns[scope.names[fname].py]
+        fn.label_sym = scope.names[fname]  # its declaration: which state variables it may touch
+        return fn
 
     def _kind(self, e: Expr, scope: Scope) -> Optional[str]:
         """'clock' / 'hybrid' when ``e`` names a clock (variable, field, array element), else None."""

@@ -7,6 +7,7 @@ Python exceptions for domain or pole errors: ``sqrt(-1)`` is NaN, ``1.0 / 0.0`` 
 from __future__ import annotations
 
 import math
+from marshal import dumps as _marshal_dumps, loads as _marshal_loads
 from fractions import Fraction
 
 from ...errors import InputError
@@ -321,9 +322,15 @@ RANDOM = frozenset(["random", "random_poisson", "random_exponential", "random_no
 
 
 def copy_value(v):
-    """Deep copy of an aggregate (nested lists); scalars are immutable."""
+    """Deep copy of an aggregate (nested lists of ints, bools and doubles); scalars are immutable.
+    A marshal round trip (format 2: no shared references, so every sub-list is a fresh list) copies
+    such a tree in C, faster than a recursive comprehension; anything marshal refuses is copied
+    by the recursion."""
     if type(v) is list:
-        return [copy_value(x) if type(x) is list else x for x in v]
+        try:
+            return _marshal_loads(_marshal_dumps(v, 2))
+        except ValueError:
+            return [copy_value(x) if type(x) is list else x for x in v]
     return v
 
 

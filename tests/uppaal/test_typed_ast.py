@@ -156,3 +156,36 @@ def test_the_papers_queries_type_in_the_papers_models():
             assert check_property(model, e) == []
             assert all(isinstance(x.type, Type) for x in iter_exprs(e))
         assert props[0].type.kind == "bool"
+
+
+def test_the_checker_types_the_trees_the_evaluator_parsed_and_never_another_checkers():
+    from commonupproad.uppaal.lang.parser import parse_declarations
+    text = "const int K = 3; int w[K]; int step(int a) { return a * K + 1; }"
+    evaluated, _ = parse_declarations(text)  # as the evaluator parses a model's declarations
+    again, _ = parse_declarations(text)
+    assert all(a is b for a, b in zip(evaluated, again))  # parsed once
+    claimed, _ = parse_declarations(text, claim=True)  # the checker takes them over
+    assert all(a is b for a, b in zip(evaluated, claimed))
+    second, _ = parse_declarations(text, claim=True)  # a second checker parses its own
+    assert not any(a is b for a, b in zip(evaluated, second))
+    first = check_model(nta(text, template("P"), "system P;")).model
+    other = check_model(nta(text, template("P"), "system P;")).model
+    assert not any(a is b for a, b in zip(first.declarations, other.declarations))
+
+
+def test_a_verifiers_query_typing_types_the_networks_own_declaration_trees(tmp_path):
+    from commonupproad.uppaal.verify import Verifier, read_queries
+    m = tmp_path / "m.xml"
+    m.write_text(nta("int[0,4] n = 1; double d = 0.5; int bump(int a) { return a + 1; }",
+                     template("P", trans=edge(guard="n < 4", assignment="n = bump(n)")), "system P;"))
+    from commonupproad.uppaal.lang.parser import parse_declarations
+    v = Verifier(m)
+    compiled, _ = parse_declarations(v.net.model.declaration)  # the trees the network's evaluator compiled
+    assert not any(isinstance(e.type, Type) for e in iter_exprs(compiled))
+    q = read_queries(None, ["E<> n * d >= 1.5", "A[] n <= 4"])
+    r = v.run(q)
+    assert [x.verdict for x in r] == ["satisfied", "satisfied"]
+    assert all(a is b for a, b in zip(compiled, v.checked.declarations))
+    assert all(isinstance(e.type, Type) for e in iter_exprs(compiled))
+    prop = q[0].query.formula.body
+    assert prop.args[0].type.kind == "double" and prop.args[0].args[0].type.lo == 0  # n * d: int[0,4] * double

@@ -120,6 +120,12 @@ def check_model(source) -> CheckResult:
     return res
 
 
+def query_scope(model: Model) -> CheckedModel:
+    """``model`` (as read) checked and typed: the scopes its queries are typed in.  Its declarations are
+    the trees the evaluator parsed (see :func:`~.parser.parse_declarations`), typed here."""
+    return Checker([]).check(model)
+
+
 def check_property(model: CheckedModel, e: Expr) -> list:
     """Type the state property ``e`` of a query in the scope of the checked ``model`` (its global
     declarations, its processes' locations and variables as ``P.loc`` / ``P.x``, and ``deadlock``): every
@@ -254,7 +260,7 @@ class Checker:
         """The declarations of ``text``, declared into ``scope`` (instantiations and system lines are only
         returned)."""
         try:
-            decls, names = P.parse_declarations(text, self.type_names, system=system)
+            decls, names = P.parse_declarations(text, self.type_names, system=system, claim=True)
         except P.ParseError as e:
             self.syntax(e)
             return []

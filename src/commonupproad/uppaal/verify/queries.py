@@ -9,7 +9,7 @@ from typing import Optional
 
 from ...errors import InputError
 from ..lang.ast import Expr, dotted
-from ..lang.checker import Checker, CheckedModel, check_property
+from ..lang.checker import CheckedModel, check_property, query_scope
 from ...query.expressions import unparse
 from ...query.model import QueryResult
 from ..evaluate.values import VT
@@ -269,8 +269,9 @@ class PropertyCompiler:
 
 
 def checked_model(net: Network) -> CheckedModel:
-    """The typed syntax trees of the network's model and its scopes (in which queries are typed)."""
-    return Checker([]).check(net.model)
+    """The scopes of the network's model in which its queries are typed (its declarations, typed by the
+    checker)."""
+    return query_scope(net.model)
 
 
 def _leaves(t: VT) -> int:

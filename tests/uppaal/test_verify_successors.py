@@ -163,8 +163,21 @@ def networks(draw):
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(networks())
-def test_random_networks_successors_equal_reference(xml):
+@given(networks(), st.sampled_from([1, 3, 10 ** 9]))
+def test_random_networks_successors_equal_reference(xml, compile_after):
+    """``compile_after``: the states after which a location vector's partial loads and reads are
+    compiled (both kinds are run)."""
+    from commonupproad.uppaal.verify.network import _Plan
+
+    saved = _Plan.COMPILE_AFTER
+    _Plan.COMPILE_AFTER = compile_after
+    try:
+        _random_network_check(xml)
+    finally:
+        _Plan.COMPILE_AFTER = saved
+
+
+def _random_network_check(xml):
     net = build_network(xml, native=False)
     ref = build_network(xml, native=False)
     ref.successors = ref.successors_reference

@@ -253,13 +253,22 @@ def touched_globals(sym, seen: dict | None = None):
     """The python names of every non-constant global that ``sym`` (a compiled function: a guard,
     update or invariant) names, directly or in the functions it calls: a superset of what it reads
     and writes.  None when some name cannot be resolved (no claim is made)."""
-    seen = {} if seen is None else seen
+    seen = {} if seen is None else seen  # python name -> result (shared by calls: every result is final)
     if sym.py in seen:
-        return seen[sym.py] if seen[sym.py] is not None else set()  # recursion: its names come in once
+        r = seen[sym.py]
+        return None if r is _BUSY else r  # recursion: no claim (a cached result would miss names)
     d, scope = sym.decl, sym.decl_scope
     if d is None or scope is None:
         return None
-    seen[sym.py] = None
+    seen[sym.py] = _BUSY
+    seen[sym.py] = out = _touched(sym, d, scope, seen)
+    return out
+
+
+_BUSY = object()
+
+
+def _touched(sym, d, scope, seen: dict):
     ids, calls = [], []
     _walk(d.body, ids, calls)
     local = {p.name for p in d.params}
@@ -284,5 +293,4 @@ def touched_globals(sym, seen: dict | None = None):
         if inner is None:
             return None
         out |= inner
-    seen[sym.py] = out
-    return out
+    return frozenset(out)

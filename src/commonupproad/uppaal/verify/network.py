@@ -133,9 +133,10 @@ class Network:
         self.memoised: list = []
         self.cost = None  # (python name of a hybrid clock, rate functions per (process, location)) or None
         self._plans: dict = {}  # location vector -> _Plan (False: the reference enumeration)
-        self._var_code: dict = {}  # state variable -> (its line of _vunpack, first slot, end slot)
-        self._pack_exprs: list = []  # source reading leaf k (state slot nproc + k) from the namespace
+        self._var_fns: dict = {}  # state variable -> (load it from a state, read its leaves, first slot, end)
+        self._var_src: dict = {}  # state variable -> (its line of _vunpack, the sources reading its leaves)
         self._touched: dict = {}  # label function -> frozenset of state variables it may touch, or None
+        self._touched_funcs: dict = {}  # python name of a function -> the globals it names (or None)
         self._partial: dict = {}  # ("load" / "read", variables) -> generated function
 
     # ------------------------------------------------------------------ layout
@@ -145,23 +146,28 @@ class Network:
 
     def compile_layout(self, variables: list) -> None:
         """``variables``: [(py name, VT, readable name)] in declaration order."""
-        pack, unpack, clocks, names = [], [], [], []
+        pack, unpack, clocks, names, spans = [], [], [], [], []
         for py, t, readable in variables:
             self.var_index[py] = self.nproc + len(pack)
             self.var_types[py] = t
             names.append(py)
             unpack.append(f"    {py} = {self._rebuild(t, py, readable, pack, clocks)}")
-            self._var_code[py] = (unpack[-1], self.var_index[py], self.nproc + len(pack))
+            spans.append((py, self.var_index[py], self.nproc + len(pack)))
         self.has_clocks = bool(clocks)
         self._clocks, self._names = clocks, names
         glob = [f"    global {', '.join(names)}"] if names else []
         src = ["def _vpack():", "    return (" + "".join(f"{p}, " for p in pack) + ")",
                "def _vunpack(_S):"] + glob + (unpack or ["    pass"])
+        for k, (py, a, b) in enumerate(spans):  # per variable: load it from a state, read its leaves
+            src += [f"def _vload{k}(_S):", f"    global {py}", unpack[k],
+                    f"def _vread{k}():", "    return (" + "".join(f"{pack[i - self.nproc]}, " for i in range(a, b)) + ")"]
         offset = self.nproc
         text = re.sub(r"@(\d+)@", lambda m: f"_S[{int(m.group(1)) + offset}]", "\n".join(src) + "\n")
         exec(compile(text, "<uppaal network layout>", "exec"), self.ns)
         self._pack, self._unpack = self.ns["_vpack"], self.ns["_vunpack"]
-        self._pack_exprs = pack
+        self._var_fns = {py: (self.ns[f"_vload{k}"], self.ns[f"_vread{k}"], a, b) for k, (py, a, b) in enumerate(spans)}
+        self._var_src = {py: (re.sub(r"@(\d+)@", lambda m: f"_S[{int(m.group(1)) + offset}]", unpack[k]),
+                              [pack[i - self.nproc] for i in range(a, b)]) for k, (py, a, b) in enumerate(spans)}
         self.set_clock_bound(self.clock_bound)
 
     def set_clock_bound(self, bound: int) -> None:
@@ -203,51 +209,78 @@ class Network:
     def touched(self, fn) -> Optional[frozenset]:
         """The state variables a guard, update or invariant may read or write (every non-constant
         global its code and its callees name); None when that cannot be said (then the whole state
-        is loaded and read around it)."""
+        is loaded and read around it).  Worked out for every label while the network is built."""
         if fn not in self._touched:
             from .memo import touched_globals
 
             sym = getattr(fn, "label_sym", None)
-            names = touched_globals(sym) if sym is not None else None
-            if names is not None and not all(py in self._var_code for py in names):
+            names = touched_globals(sym, self._touched_funcs) if sym is not None else None
+            if names is not None and not all(py in self._var_fns for py in names):
                 names = None
             self._touched[fn] = None if names is None else frozenset(names)
         return self._touched[fn]
 
-    def partial_load(self, names: frozenset):
+    def partial_load(self, names: frozenset, compiled: bool = False):
         """A function writing the variables ``names`` of a state into the namespace (fresh lists),
-        the others left as they are; None for no variable."""
+        the others left as they are; None for no variable.  ``compiled``: one generated function
+        (compiling costs more than a few hundred calls of the composed one save)."""
         if not names:
             return None
-        key = ("load", names)
+        key = ("load", names, compiled)
         fn = self._partial.get(key)
         if fn is None:
-            order = sorted(names, key=lambda py: self._var_code[py][1])
-            lines = [f"def _vload(_S):", f"    global {', '.join(order)}"]
-            offset = self.nproc
-            for py in order:
-                lines.append(re.sub(r"@(\d+)@", lambda m: f"_S[{int(m.group(1)) + offset}]", self._var_code[py][0]))
-            fn = self._partial[key] = self._exec("\n".join(lines) + "\n", "_vload")
+            order = sorted(names, key=lambda py: self._var_fns[py][2])
+            loaders = tuple(self._var_fns[py][0] for py in order)
+            if compiled and len(loaders) > 1:
+                fn = self._exec("\n".join(["def _vload(_S):", f"    global {', '.join(order)}"]
+                                          + [self._var_src[py][0] for py in order]) + "\n", "_vload")
+            elif len(loaders) == 1:
+                fn = loaders[0]
+            else:
+                def fn(state, _loaders=loaders):
+                    for f in _loaders:
+                        f(state)
+            self._partial[key] = fn
         return fn
 
-    def partial_read(self, names: frozenset):
+    def partial_read(self, names: frozenset, compiled: bool = False):
         """A function of a state returning its leaves with those of the variables ``names`` read from
-        the namespace (what ``_vpack`` would give when only they may differ from the state)."""
-        key = ("read", names)
+        the namespace (what ``_vpack`` would give when only they may differ from the state);
+        ``compiled`` as for :meth:`partial_load`."""
+        key = ("read", names, compiled)
         fn = self._partial.get(key)
         if fn is None:
             n = self.nproc
-            spans = sorted((self._var_code[py][1], self._var_code[py][2]) for py in names)
-            pieces, prev = [], n
-            for a, b in spans:
-                if a == b:
-                    continue  # only hybrid clocks: not part of the state
-                if a > prev:
-                    pieces.append(f"_S[{prev}:{a}]")
-                pieces.append("(" + "".join(f"{self._pack_exprs[k - n]}, " for k in range(a, b)) + ")")
-                prev = b
-            pieces.append(f"_S[{prev}:]")
-            fn = self._partial[key] = self._exec(f"def _vread(_S):\n    return {' + '.join(pieces)}\n", "_vread")
+            spans = sorted(self._var_fns[py][2:] + (self._var_fns[py][1],) for py in names
+                           if self._var_fns[py][2] < self._var_fns[py][3])  # hybrid clocks: no leaves
+            by_start = {self._var_fns[py][2]: py for py in names if self._var_fns[py][2] < self._var_fns[py][3]}
+            if compiled and len(spans) > 1:
+                pieces, prev = [], n
+                for a, b, _ in spans:
+                    if a > prev:
+                        pieces.append(f"_S[{prev}:{a}]")
+                    pieces.append("(" + "".join(f"{x}, " for x in self._var_src[by_start[a]][1]) + ")")
+                    prev = b
+                pieces.append(f"_S[{prev}:]")
+                fn = self._exec(f"def _vread(_S):\n    return {' + '.join(pieces)}\n", "_vread")
+            elif not spans:
+                def fn(state, _n=n):
+                    return state[_n:]
+            elif len(spans) == 1:
+                (a, b, r), = spans
+
+                def fn(state, _n=n, _a=a, _b=b, _r=r):
+                    return state[_n:_a] + _r() + state[_b:]
+            else:
+                spans = tuple(spans)
+
+                def fn(state, _n=n, _spans=spans):
+                    out, prev = (), _n
+                    for a, b, r in _spans:
+                        out += state[prev:a] + r()
+                        prev = b
+                    return out + state[prev:]
+            self._partial[key] = fn
         return fn
 
     def _exec(self, text: str, name: str):
@@ -410,7 +443,10 @@ class _Plan:
     """
 
     __slots__ = ("locs", "committed", "urgent", "delay_invariants", "entries", "static", "cache", "delay_ok",
-                 "guard_touched")
+                 "guard_touched", "calls", "compiled")
+
+    #: states after which a location vector's partial loads and reads are compiled into one function each
+    COMPILE_AFTER = 200
 
     @staticmethod
     def make(net: "Network", locs: tuple):
@@ -436,7 +472,15 @@ class _Plan:
                                                  for pi, li in enumerate(locs)) if inv is not None]
         plan.delay_ok = not committed and not urgent
         plan.guard_touched = _union(net, [e.guard for _, e, _, g, _, _ in entries if g is not None])
+        plan.calls = 0
+        plan.compiled = False
         return plan
+
+    def compile(self, net: "Network") -> None:
+        """The moves kept so far again, with compiled partial loads and reads."""
+        self.compiled = True
+        for key in list(self.cache):
+            self.cache[key] = self.moves(net, tuple(range(len(self.entries))) if key is None else key)
 
     def moves(self, net: "Network", enabled: tuple) -> tuple:
         """(moves, urgent synchronisation, how to reload before the delay) of the enabled entries
@@ -486,15 +530,18 @@ class _Plan:
             invs = [inv for inv in (procs[pi].locations[li].invariant for pi, li in enumerate(new))
                     if inv is not None]
             touched = _union(net, [u for u, _, _, _ in updates] + invs)
-            load = _FULL if dirty is None else net.partial_load(dirty)
-            read = net._pack if touched is None else net.partial_read(touched)
+            load = _FULL if dirty is None else net.partial_load(dirty, self.compiled)
+            read = net._pack if touched is None else net.partial_read(touched, self.compiled)
             out.append((move, tuple(new), tuple(updates), tuple(invs), any(e.controllable for _, e, _ in move),
                         load, read, touched is not None))
             dirty = touched
-        delay_load = _FULL if dirty is None else net.partial_load(dirty)
+        delay_load = _FULL if dirty is None else net.partial_load(dirty, self.compiled)
         return tuple(out), urgent_sync, delay_load
 
     def successors(self, net: "Network", state: tuple) -> list:
+        self.calls += 1
+        if self.calls == self.COMPILE_AFTER:
+            self.compile(net)
         unpack = net._unpack
         unpack(state)
         if self.static:
@@ -695,6 +742,15 @@ class _Builder:
         net.native = sorted(net.kernels.wrappers) if net.kernels is not None else []
         net.memoised = memoise(net.ns, scopes)
         net.compile_layout(variables)
+        for p in net.processes:  # what every label may touch (see Network.touched), before any query
+            for loc in p.locations:
+                if loc.invariant is not None:
+                    net.touched(loc.invariant)
+            for edges in p.edges:
+                for e in edges:
+                    for fn in (e.guard, e.update):
+                        if fn is not None:
+                            net.touched(fn)
         locs = [p.init for p in net.processes]
         try:
             if not net.invariants_hold(locs):

@@ -189,3 +189,55 @@ def test_a_verifiers_query_typing_types_the_networks_own_declaration_trees(tmp_p
     assert all(isinstance(e.type, Type) for e in iter_exprs(compiled))
     prop = q[0].query.formula.body
     assert prop.args[0].type.kind == "double" and prop.args[0].args[0].type.lo == 0  # n * d: int[0,4] * double
+
+
+# ------------------------------------------------- the checker's types against the evaluator's own
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_DECLS = ("int i = 3; int[0,5] r = 2; bool b = true; double d = 1.5; int a[3] = {1, 2, 3};\n"
+          "typedef struct { int k; double w; } S; S s = {1, 0.25};\n"
+          "double half(int x) { return x / 2.0; } int twice(int x) { return 2 * x; }")
+_LEAVES = ["i", "r", "b", "d", "a[1]", "a[r % 3]", "s.k", "s.w", "half(i)", "twice(r)", "0", "3", "0.5", "true"]
+
+
+def _texts():
+    def extend(children):
+        return st.one_of(
+            st.tuples(st.sampled_from(["-", "!"]), children).map(lambda p: f"{p[0]}({p[1]})"),
+            st.tuples(children, st.sampled_from(["+", "-", "*", "<", "<=", "==", "!=", "&&", "||"]), children).map(
+                lambda p: f"({p[0]} {p[1]} {p[2]})"),
+            st.tuples(children, st.sampled_from(["/ 2", "/ 2.0"])).map(lambda p: f"({p[0]} {p[1]})"),
+            st.tuples(children, children, children).map(lambda p: f"({p[0]} ? {p[1]} : {p[2]})"),
+        )
+    return st.recursive(st.sampled_from(_LEAVES), extend, max_leaves=5)
+
+
+@pytest.fixture(scope="module")
+def typing_pair():
+    from commonupproad.uppaal.evaluate import Evaluator
+    model = check_model(nta(_DECLS, template("P"), "system P;")).model
+    return model, Evaluator(_DECLS)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(text=_texts())
+def test_the_checkers_types_are_the_evaluators(typing_pair, text):
+    """Every node's kind (int, bool or double) as the checker writes it equals the type the evaluator's
+    compiler derives for the same node."""
+    from commonupproad.uppaal.evaluate.compiler import FunctionCompiler
+    from commonupproad.uppaal.evaluate.runtime import EvaluationError
+    from commonupproad.uppaal.lang import check_property
+    from commonupproad.uppaal.lang.parser import parse_expression
+    model, ev = typing_pair
+    e = parse_expression(text)
+    diags = check_property(model, e)
+    fc = FunctionCompiler(ev._module, None, const_only=False)
+    if diags:  # the checker refuses (a double as a condition, ...); the evaluator is no type checker
+        return
+    for node in iter_exprs(e):
+        try:
+            got = fc.expr(node, ev._scope).t.kind
+        except EvaluationError as err:
+            raise AssertionError(f"{text}: the evaluator refuses what the checker typed: {err}") from None
+        assert got == node.type.kind, (text, node.kind, node.op, node.type.kind, got)

@@ -1,7 +1,7 @@
 """The UPPAAL network verifier on the paper's generated models, next to UPPAAL's own log.
 
     python benchmarks/uppaal_verify.py [--models DIR] [--only NAME,...] [--no-minE] [--no-native] [--kernels-now]
-                                       [--json OUT]
+                                       [--perturb SEED] [--json OUT]
 
 For each model: build time, the three queries of query_exp1.q (E[], control: A[], minE under safe) with
 verdict, states and CPU time, explored states per second, and UPPAAL's verdict, stored states and CPU
@@ -13,7 +13,9 @@ The model's stateless functions run as numba kernels once their generated Python
 budget (``commonupproad.uppaal.evaluate.native``); the kernels' machine code is cached on disk, so a
 model's first run on a machine ("cold") pays numba's compilation and later runs ("warm") load it
 while the network is built.  The build line says which kernels were warm and which ran;
-``--no-native`` runs the generated Python only.
+``--no-native`` runs the generated Python only.  ``--perturb SEED`` runs copies of the models whose
+obstacle trajectories are moved by up to 3 % (``perturbed_paper_model`` of the tests, written to a
+temporary directory; nobody tuned them): UPPAAL's columns are then those of the original models.
 """
 from __future__ import annotations
 
@@ -37,8 +39,26 @@ def main() -> None:
     ap.add_argument("--no-native", action="store_true", help="no numba kernels: generated Python only")
     ap.add_argument("--kernels-now", action="store_true",
                     help="kernels from the first call (uppaal verify --kernels now): compiled if not cached")
+    ap.add_argument("--perturb", type=int, default=None, metavar="SEED",
+                    help="copies of the models with obstacle trajectories moved by up to 3 %%")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
+    tmp = None
+    if a.perturb is not None:
+        import sys
+        import tempfile
+
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "uppaal"))
+        from model_text import perturbed_paper_model
+
+        tmp = tempfile.TemporaryDirectory()
+        for f in a.models.iterdir():
+            text = f.read_text()
+            if f.name.endswith("_generated_lanelet.xml"):
+                text = perturbed_paper_model(text, a.perturb)
+            (Path(tmp.name) / f.name).write_text(text)
+        a.models = Path(tmp.name)
+        print(f"perturbed copies (seed {a.perturb}); UPPAAL's columns are the original models'")
     log = {r.scenario: r for r in parse_output((a.models / "result_exp1.log").read_text())}
     only = {s for s in a.only.split(",") if s}
     rows = []

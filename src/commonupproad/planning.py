@@ -10,7 +10,7 @@ import json
 import os
 import tempfile
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Optional
 
@@ -22,26 +22,22 @@ from .engine.verdict import (EXIT_ASSUMED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE, EX
 from .errors import InputError
 from .outputs import OutputTransaction
 from .game.options import GameOptions, preset
+from .commonroad.pictures import (FAN_FILE, GIF_FILE, HEATMAP_FILE, MP4_FILE, OVERVIEW_FILE,  # noqa: F401
+                                  PROFILE_FILE, PictureJob, PictureProcess, draw_pictures)
 from .progress import Progress, compile_notice
 from .scenario.loader import read_scenario, task_from_commonroad
 from .scenario.task import PlanningTask
 
 SCENARIO_FILE = "scenario_with_plan.xml"
 SOLUTION_FILE = "solution.xml"
-GIF_FILE = "plan.gif"
 REPORT_FILE = "report.json"
 REPORT_MD_FILE = "report.md"
-OVERVIEW_FILE = "overview.png"
-PROFILE_FILE = "profile.png"
-HEATMAP_FILE = "heatmap.png"
-FAN_FILE = "fan.gif"
 MODEL_FILE = "model.xml"
 QUERY_FILE = "model.q"
 FAN_RUNS = 8
 #: plan.gif holds at most this many frames: a longer plan is shown every k-th time step (each frame k time steps
 #: long, so it still plays in real time); drawing and encoding cost grows with the frames
 MAX_GIF_FRAMES = 300
-MP4_FILE = "plan.mp4"
 STRATEGY_FILE = "strategy_safe.json"
 STRATEGY_TABLE_FILE = "strategy_safe.npz"
 #: the permissive safe strategy is also written as a tree up to this many explored states
@@ -270,6 +266,8 @@ def run_plan(
         prepared.load_scenario(inputs.scenario_path, inputs.scenario, inputs.problems)
     elif validate:
         prepared = prepare_validation(inputs)
+    # the pictures' process imports the drawing code while the plan is found
+    pictures = PictureProcess.open(inputs.scenario, inputs.problems, out) if gif or plots else None
     try:
         result = choose_planner(inputs, limits).plan(inputs.task)
         for phase, secs in result.seconds.items():
@@ -277,12 +275,14 @@ def run_plan(
         try:
             outputs, validation, notes = write_outputs(inputs, result, out, gif=gif, validate=validate,
                                                        plots=plots, progress=progress, prepared=prepared, mp4=mp4,
-                                                       fan=fan)
+                                                       fan=fan, pictures=pictures)
         except KeyboardInterrupt as exc:  # the plan was found; its files were not all written: none appear
             raise OutputsInterrupted(_interrupted_summary(result, progress.seconds)) from exc
     finally:
         if prepared is not None:
             prepared.close()
+        if pictures is not None:
+            pictures.close()
     seconds = progress.seconds
     seconds["total"] = time.perf_counter() - t_start
     report = make_report(inputs, result, outputs, seconds, validation, notes)
@@ -308,39 +308,72 @@ def _interrupted_summary(result: PlanResult, seconds: dict) -> str:
 
 def write_outputs(inputs: PlanInputs, result: PlanResult, out: Path, gif: bool = True, validate: bool = True,
                   plots: bool = True, progress: Optional[Progress] = None,
-                  prepared=None, mp4: bool = False, fan: bool = False) -> tuple[dict[str, str], dict, list[str]]:
+                  prepared=None, mp4: bool = False, fan: bool = False,
+                  pictures: Optional[PictureProcess] = None) -> tuple[dict[str, str], dict, list[str]]:
     """Phase 4: the plan's files in ``out`` -- scenario with the ego, solution, the checker's validation, GIF,
     pictures (fan.gif only with ``fan``), the game model and strategy -- each phase timed by ``progress``.
     Returns (outputs, validation, notes).  ``prepared``: a :func:`prepare_validation` of ``inputs`` made
-    before planning (else the checker is loaded here)."""
+    before planning (else the checker is loaded here).  ``pictures``: a
+    :class:`~.commonroad.pictures.PictureProcess` made before planning, which draws the GIF and the pictures
+    while the other files are written and the checker runs (else they are drawn here)."""
     progress = progress if progress is not None else Progress("off")
-    outputs: dict[str, str] = {}
+    files: dict[str, str] = {}
+    drawn: dict[str, str] = {}
+    exported: dict[str, str] = {}
     validation: dict = {}
     traj = result.trajectory
+    pending_pictures = pending = job = None
+    ego_id = None
     if traj is not None:
+        if gif or plots:
+            job = picture_job(inputs, result, gif=gif, plots=plots, mp4=mp4, fan=fan)
+            if pictures is not None:
+                pending_pictures = pictures.start(job)
         t = time.perf_counter()
-        ego_id = write_plan_files(inputs, traj, out, outputs)
+        ego_id = write_plan_files(inputs, traj, out, files)
         progress.add("write", time.perf_counter() - t)
-        pending = None
         if validate:  # the checks run in forked processes while the pictures are drawn
             t_val = time.perf_counter()
             pending = start_validate_plan(inputs, traj, ego_id, prepared)
-        if gif:
-            t = time.perf_counter()
-            outputs.update(render_animation(inputs, traj, ego_id, out, mp4=mp4))
-            progress.add("gif", time.perf_counter() - t)
-        if plots:
-            t = time.perf_counter()
-            outputs.update(_pictures(inputs.scenario, inputs.problems, ego_id, inputs.task, traj, out,
-                                     result.synthesis, fan))
-            progress.add("plots", time.perf_counter() - t)
-        if pending is not None:
-            validation = pending.result().to_dict()
-            progress.add("validation", time.perf_counter() - t_val)
+        if job is not None and pending_pictures is None:
+            drawn, seconds = draw_pictures(inputs.scenario, inputs.problems, replace(job, ego_id=ego_id), out)
+            _add_phases(progress, seconds)
     t = time.perf_counter()
-    notes = export_game(result, out, outputs)
+    notes = export_game(result, out, exported)
     progress.add("export", time.perf_counter() - t)
-    return outputs, validation, notes
+    if pending_pictures is not None:
+        drawn, seconds = pending_pictures.result(ego_id)
+        _add_phases(progress, seconds)
+    if pending is not None:
+        validation = pending.result().to_dict()
+        progress.add("validation", time.perf_counter() - t_val)
+    return {**files, **drawn, **exported}, validation, notes
+
+
+def _add_phases(progress: Progress, seconds: dict) -> None:
+    for phase in ("gif", "plots"):
+        if phase in seconds:
+            progress.add(phase, seconds[phase])
+
+
+def picture_job(inputs: PlanInputs, result: PlanResult, gif: bool = True, plots: bool = True, mp4: bool = False,
+                fan: bool = False) -> PictureJob:
+    """The pictures of the plan ``result`` (with a trajectory): plan.gif (``gif``; plan.mp4 with ``mp4``);
+    overview.png and profile.png (``plots``), and for synthesis the safe strategy's heatmap and a fan of its
+    runs in the overview (fan.gif with ``fan``)."""
+    traj, syn, task = result.trajectory, result.synthesis, inputs.task
+    heatmap = runs = None
+    t_mid = 0
+    if plots and syn is not None and syn.strategy is not None:
+        from .commonroad.fan import fan_trajectories, sample_fan
+        from .commonroad.pictures import heatmap_data
+
+        runs = fan_trajectories(syn.graph.game, sample_fan(syn.graph.game, syn.graph, syn.strategy, FAN_RUNS))
+        t_mid = max(1, len(syn.graph.succ) // 2)
+        heatmap = dict(heatmap_data(syn.graph.game, syn.graph, syn.strategy, t_mid), strategy=syn.strategy.name)
+    return PictureJob(traj=traj, vehicle_size=(task.ego.vehicle.length, task.ego.vehicle.width), dt=task.dt,
+                      gif=gif, gif_every=gif_stride(len(traj.time_steps)), mp4=mp4 and gif, plots=plots,
+                      heatmap=heatmap, heatmap_layer=t_mid, fan=runs, fan_gif=fan and runs is not None)
 
 
 def write_plan_files(inputs: PlanInputs, traj, out: Path, outputs: dict) -> int:
@@ -381,20 +414,6 @@ def start_validate_plan(inputs: PlanInputs, traj, ego_id: int, prepared=None):
 def gif_stride(steps: int) -> int:
     """Every how many time steps plan.gif shows a frame: 1 up to :data:`MAX_GIF_FRAMES` steps."""
     return max(1, -(-int(steps) // MAX_GIF_FRAMES))
-
-
-def render_animation(inputs: PlanInputs, traj, ego_id: int, out: Path, mp4: bool = False) -> dict[str, str]:
-    """plan.gif (and with ``mp4`` plan.mp4, where an encoder exists)."""
-    from .commonroad.animation import animate_plan
-
-    scenario, problems = inputs.scenario, inputs.problems  # holding the ego since write_plan_files
-    animate_plan(scenario, problems, traj.time_steps, out / GIF_FILE, ego_id, traj.states,
-                 every=gif_stride(len(traj.time_steps)), mp4_path=out / MP4_FILE if mp4 else None,
-                 vehicle_size=(inputs.task.ego.vehicle.length, inputs.task.ego.vehicle.width))
-    outputs = {"gif": str(out / GIF_FILE)}
-    if (out / MP4_FILE).exists():
-        outputs["mp4"] = str(out / MP4_FILE)
-    return outputs
 
 
 def export_game(result: PlanResult, out: Path, outputs: dict) -> list[str]:
@@ -469,32 +488,6 @@ def _route(scenario, problems, task):
     except Exception as exc:  # noqa: BLE001 - the route is guidance only
         return None, [f"no route from commonroad-route-planner ({type(exc).__name__}: {exc}); "
                       "the planner uses the Euclidean distance to the goal"]
-
-
-def _pictures(scenario, problems, ego_id, task, traj, out: Path, syn, fan_gif_too: bool) -> dict[str, str]:
-    """overview.png, profile.png and, for synthesis, the safe strategy's heatmap, a fan of its runs in the
-    overview and, with ``fan_gif_too``, fan.gif (``scenario`` holds the planned ego as obstacle ``ego_id``; the
-    pictures draw it from ``traj``)."""
-    from .commonroad.plots import heatmap_png, overview_png, profile_png
-
-    exclude = frozenset({ego_id})
-    size = (task.ego.vehicle.length, task.ego.vehicle.width)
-    outputs = {}
-    fan = None
-    if syn is not None and syn.strategy is not None:
-        from .commonroad.fan import fan_gif, fan_trajectories, sample_fan
-
-        fan = fan_trajectories(syn.graph.game, sample_fan(syn.graph.game, syn.graph, syn.strategy, FAN_RUNS))
-        t_mid = max(1, len(syn.graph.succ) // 2)
-        outputs["heatmap"] = str(heatmap_png(syn.graph.game, syn.graph, syn.strategy, t_mid, out / HEATMAP_FILE,
-                                             scenario=scenario, problems=problems, exclude_ids=exclude))
-        if fan_gif_too:
-            outputs["fan"] = str(fan_gif(scenario, problems, fan, out / FAN_FILE, every=2, vehicle_size=size,
-                                         exclude_ids=exclude))
-    outputs["overview"] = str(overview_png(scenario, problems, traj, out / OVERVIEW_FILE, fan=fan,
-                                           vehicle_size=size, exclude_ids=exclude))
-    outputs["profile"] = str(profile_png(traj, out / PROFILE_FILE, task.dt))
-    return outputs
 
 
 def _write_strategy(syn, out: Path, outputs: dict) -> list[str]:

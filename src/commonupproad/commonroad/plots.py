@@ -22,6 +22,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Polygon as MplPolygon  # noqa: E402
 
 from ..errors import ArgumentError
+from .pictures import heatmap_data  # noqa: E402,F401 -- the heatmap's data, drawn by heatmap_png
 from .scene import EGO_COLOR  # noqa: E402
 from .trajectory import EgoTrajectory  # noqa: E402
 
@@ -171,58 +172,24 @@ def profile_png(traj: EgoTrajectory, path: str | Path, dt: float, dpi: int = 100
 
 
 # ---------------------------------------------------------------- heatmap
-def heatmap_data(game, graph, strategy, t: int, resolution: Optional[float] = None) -> dict:
-    """Allowed-action counts of the explored states of layer ``t``, aggregated over (x, y) by max.
-
-    Returns ``state_xy`` (N, 2) and ``state_counts`` (N,) per state of the
-    layer, ``xy`` (K, 2) / ``counts`` (K,) per distinct position (or per bin
-    centre of a ``resolution`` m grid when given), ``inverse`` (N,) mapping
-    each state to its cell, and ``allowed_sets`` (K,) bitmasks of the union
-    of allowed actions per cell.
-    """
-    states = graph.layers[t]
-    x, y, _, _ = game.dynamics.pose(game.ego_real(states))
-    state_xy = np.column_stack([np.ravel(x), np.ravel(y)]).astype(float)
-    n_actions = game.n_actions
-    if t < len(strategy.allowed) and len(strategy.allowed[t]) == len(states):
-        allowed = np.asarray(strategy.allowed[t], dtype=bool)
-    else:  # the horizon layer: no decisions left
-        allowed = np.zeros((len(states), n_actions), dtype=bool)
-    state_counts = allowed.sum(axis=1).astype(int)
-    bits = (allowed.astype(np.int64) << np.arange(allowed.shape[1], dtype=np.int64)).sum(axis=1)
-    if resolution:
-        keys = np.floor(state_xy / float(resolution)).astype(np.int64)
-    else:
-        keys = np.round(state_xy, 6)
-    if len(keys):
-        uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
-        inverse = np.ravel(inverse)
-    else:
-        uniq, inverse = np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
-    counts = np.zeros(len(uniq), dtype=int)
-    np.maximum.at(counts, inverse, state_counts)
-    sets = np.zeros(len(uniq), dtype=np.int64)
-    np.bitwise_or.at(sets, inverse, bits)
-    xy = (uniq + 0.5) * float(resolution) if resolution else uniq.astype(float)
-    return {"t": t, "time_step": game.time_step(t), "state_xy": state_xy, "state_counts": state_counts,
-            "xy": xy, "counts": counts, "inverse": inverse, "allowed_sets": sets, "n_actions": n_actions,
-            "resolution": resolution}
-
-
 def heatmap_png(game, graph, strategy, t: int, path: str | Path, resolution: Optional[float] = None,
-                scenario=None, problems=None, dpi: int = 100, exclude_ids=frozenset()) -> Path:
+                scenario=None, problems=None, dpi: int = 100, exclude_ids=frozenset(),
+                data: Optional[dict] = None) -> Path:
     """How permissive the safe strategy is at layer ``t``: the number of actions it allows, over (x, y).
 
     Each dot is a position the ego can be at in layer ``t`` (time step ``game.time_step(t)``); its colour is
     the number of actions the strategy allows there (the largest over the states at that position: they
     differ in speed, heading, ...), 0 meaning no action is safe. The other vehicles are drawn where they are
-    at that time step. ``scenario``/``problems`` default to reading ``game.task.source``.
+    at that time step. ``scenario``/``problems`` default to reading ``game.task.source``.  ``data``: the
+    :func:`heatmap_data` of ``(game, graph, strategy, t, resolution)`` with the strategy's name as ``"strategy"``,
+    made beforehand (``game``, ``graph`` and ``strategy`` are then not used).
     """
     from matplotlib.patches import Patch
 
     from .scene import Scene
 
-    data = heatmap_data(game, graph, strategy, t, resolution)
+    if data is None:
+        data = dict(heatmap_data(game, graph, strategy, t, resolution), strategy=strategy.name)
     if scenario is None:
         from ..scenario.loader import read_scenario
 
@@ -256,7 +223,7 @@ def heatmap_png(game, graph, strategy, t: int, path: str | Path, resolution: Opt
         scene.finish_legend()
         unit = "cells" if resolution else "positions"
         return scene.snapshot(ts, path, title=(
-            f"safe strategy '{strategy.name}' at layer {t} (time step {ts}, {ts * scenario.dt:.1f} s): "
+            f"safe strategy '{data['strategy']}' at layer {t} (time step {ts}, {ts * scenario.dt:.1f} s): "
             f"{len(data['state_xy'])} states at {len(data['xy'])} {unit}"))
 
 

@@ -135,6 +135,7 @@ class Network:
         self._plans: dict = {}  # location vector -> _Plan (False: the reference enumeration)
         self._var_fns: dict = {}  # state variable -> (load it from a state, read its leaves, first slot, end)
         self._var_src: dict = {}  # state variable -> (its line of _vunpack, the sources reading its leaves)
+        self._clock_vars: frozenset = frozenset()  # the state variables with clock leaves (a delay changes them)
         self._touched: dict = {}  # label function -> frozenset of state variables it may touch, or None
         self._touched_funcs: dict = {}  # python name of a function -> the globals it names (or None)
         self._partial: dict = {}  # ("load" / "read", variables) -> generated function
@@ -166,6 +167,7 @@ class Network:
         exec(compile(text, "<uppaal network layout>", "exec"), self.ns)
         self._pack, self._unpack = self.ns["_vpack"], self.ns["_vunpack"]
         self._var_fns = {py: (self.ns[f"_vload{k}"], self.ns[f"_vread{k}"], a, b) for k, (py, a, b) in enumerate(spans)}
+        self._clock_vars = frozenset(py for py, t, _ in variables if _has_clock(t))
         self._var_src = {py: (re.sub(r"@(\d+)@", lambda m: f"_S[{int(m.group(1)) + offset}]", unpack[k]),
                               [pack[i - self.nproc] for i in range(a, b)]) for k, (py, a, b) in enumerate(spans)}
         self.set_clock_bound(self.clock_bound)
@@ -436,14 +438,15 @@ class _Plan:
     updates, whether the controller owns it and whether the committed-location rule drops it depend
     on the location vector and the set of enabled entries only, and are kept per such set.
 
-    Between moves the namespace is brought back to the state only where the model code that ran
-    since may have changed it (the variables its guards, updates and invariants name, see
-    :meth:`Network.touched`), and a successor reads back only what its move may have changed: the
-    other leaves are the state's.  Where that cannot be said, the whole state is loaded and read.
+    Model code sees only what it names: before the guards, each move and the delay, only the
+    variables that code may read or write are loaded from the state (see :meth:`Network.touched`;
+    the values the namespace holds in other variables are never read by it), and a successor reads
+    back only those variables: its other leaves are the state's.  Where that cannot be said, the
+    whole state is loaded and read.
     """
 
     __slots__ = ("locs", "committed", "urgent", "delay_invariants", "entries", "static", "cache", "delay_ok",
-                 "guard_touched", "calls", "compiled")
+                 "guard_touched", "guard_load", "delay_touched", "calls", "compiled")
 
     #: states after which a location vector's partial loads and reads are compiled into one function each
     COMPILE_AFTER = 200
@@ -472,13 +475,19 @@ class _Plan:
                                                  for pi, li in enumerate(locs)) if inv is not None]
         plan.delay_ok = not committed and not urgent
         plan.guard_touched = _union(net, [e.guard for _, e, _, g, _, _ in entries if g is not None])
+        plan.delay_touched = _union(net, plan.delay_invariants)
+        if plan.delay_touched is not None:
+            plan.delay_touched |= net._clock_vars  # the delay adds 1 to every clock
         plan.calls = 0
         plan.compiled = False
+        plan.guard_load = _FULL if plan.guard_touched is None else net.partial_load(plan.guard_touched)
         return plan
 
     def compile(self, net: "Network") -> None:
         """The moves kept so far again, with compiled partial loads and reads."""
         self.compiled = True
+        if self.guard_touched is not None:
+            self.guard_load = net.partial_load(self.guard_touched, True)
         for key in list(self.cache):
             self.cache[key] = self.moves(net, tuple(range(len(self.entries))) if key is None else key)
 
@@ -517,7 +526,6 @@ class _Plan:
         procs = net.processes
         locs = self.locs
         out = []
-        dirty = frozenset() if self.static else self.guard_touched  # what may differ from the state now
         for move in moves:
             if self.committed and not any(procs[pi].locations[locs[pi]].committed for pi, _, _ in move):
                 continue
@@ -530,25 +538,30 @@ class _Plan:
             invs = [inv for inv in (procs[pi].locations[li].invariant for pi, li in enumerate(new))
                     if inv is not None]
             touched = _union(net, [u for u, _, _, _ in updates] + invs)
-            load = _FULL if dirty is None else net.partial_load(dirty, self.compiled)
+            load = _FULL if touched is None else net.partial_load(touched, self.compiled)
             read = net._pack if touched is None else net.partial_read(touched, self.compiled)
             out.append((move, tuple(new), tuple(updates), tuple(invs), any(e.controllable for _, e, _ in move),
                         load, read, touched is not None))
-            dirty = touched
-        delay_load = _FULL if dirty is None else net.partial_load(dirty, self.compiled)
-        return tuple(out), urgent_sync, delay_load
+        t = self.delay_touched
+        delay = (_FULL, net._pack, False) if t is None else (
+            net.partial_load(t, self.compiled), net.partial_read(t, self.compiled), True)
+        return tuple(out), urgent_sync, delay
 
     def successors(self, net: "Network", state: tuple) -> list:
         self.calls += 1
         if self.calls == self.COMPILE_AFTER:
             self.compile(net)
         unpack = net._unpack
-        unpack(state)
+        cost = net.cost
         if self.static:
             hit = self.cache.get(None)
             if hit is None:
                 hit = self.cache[None] = self.moves(net, tuple(range(len(self.entries))))
         else:
+            if self.guard_load is _FULL or cost is not None:
+                unpack(state)
+            elif self.guard_load is not None:
+                self.guard_load(state)
             enabled = []
             for k, (pi, e, sel, guard, _, _) in enumerate(self.entries):
                 if guard is not None:
@@ -562,9 +575,8 @@ class _Plan:
             hit = self.cache.get(enabled)
             if hit is None:
                 hit = self.cache[enabled] = self.moves(net, enabled)
-        moves, urgent_sync, delay_load = hit
+        moves, urgent_sync, (delay_load, delay_read, delay_partial) = hit
         out = []
-        cost = net.cost
         ns = net.ns
         pack = net._pack
         for move, new, updates, invs, ctrl, load, read, partial in moves:
@@ -616,13 +628,23 @@ class _Plan:
                         ok = False
                         break
                 if ok:
-                    out.append((locs + pack(), True, None, None if rate is None else ("d", rate)))
+                    out.append((locs + (delay_read(state) if delay_partial and cost is None else pack()), True,
+                                None, None if rate is None else ("d", rate)))
             except EvaluationError as err:
                 raise VerificationAborted(f"{net.path}: invariant after a delay: {err}") from None
         return out
 
 
 _FULL = object()  # load the whole state
+
+
+def _has_clock(t: VT) -> bool:
+    """Whether ``t`` has a clock leaf that is part of the state (not a hybrid clock)."""
+    if t.kind == "array":
+        return _has_clock(t.elem)
+    if t.kind == "struct":
+        return any(_has_clock(ft) for _, ft in t.fields)
+    return t.kind == "clock" and not t.hybrid
 
 
 def _union(net: "Network", fns: list) -> Optional[frozenset]:

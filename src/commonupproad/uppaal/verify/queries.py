@@ -10,6 +10,7 @@ from typing import Optional
 from ...errors import InputError
 from ..lang.ast import Expr, dotted
 from ..lang.checker import CheckedModel, check_property, query_scope
+from ..lang.types import describe
 from ...query.expressions import unparse
 from ...query.model import QueryResult
 from ..evaluate.values import VT
@@ -115,17 +116,19 @@ class PropertyCompiler:
             value, t = value[k], t.fields[k][1]
         return ("=", value, t, shown)
 
-    def _scalar(self, r) -> tuple:
+    def _scalar(self, e: Expr, r) -> tuple:
+        """(code, the checker's type) of the variable, constant or location ``e`` resolved to ``r``."""
+        t = e.type
         if isinstance(r[0], str) and r[0] in ("@", "="):
-            kind, a, t, shown = r
-            if not t.scalar:
-                self.fail(f"'{shown}' is a {t.describe()} value, not a number")
+            kind, a, _, shown = r
+            if t.kind not in ("int", "bool", "double", "clock"):
+                self.fail(f"'{shown}' is a {describe(t)} value, not a number")
             if t.kind == "clock" and t.hybrid:
                 self.fail(f"'{shown}' is a hybrid clock: symbolic queries abstract hybrid clocks away")
             if kind == "=":
                 return (repr(float(a)) if t.kind in ("double", "clock") else repr(int(a))), t
             return f"_S[{a}]", t
-        return r
+        return r[0], t
 
     def _path(self, e):
         """An lvalue-like expression: ('@', first leaf, VT, shown) / ('=', value, VT, shown) / (code, VT)."""
@@ -184,62 +187,62 @@ class PropertyCompiler:
             self.at.pop()
 
     def _expr(self, e) -> tuple:
+        """(Python code, the checker's type of ``e``)."""
         k = e.kind
-        if k == "int":
-            return repr(e.value), VT("int", e.value, e.value)
-        if k == "double":
-            return repr(e.value), VT("double")
+        if k in ("int", "double"):
+            return repr(e.value), e.type
         if k == "bool":
-            return ("True" if e.value else "False"), VT("bool", 0, 1)
+            return ("True" if e.value else "False"), e.type
         if k in ("id", "member", "index"):
-            return self._scalar(self._path(e))
+            return self._scalar(e, self._path(e))
         if k == "unary":
-            code, t = self.expr(e.args[0])
+            code, _ = self.expr(e.args[0])
             if e.op in ("!", "not"):
-                return f"(not {code})", VT("bool", 0, 1)
-            return f"({e.op}{code})", t
+                return f"(not {code})", e.type
+            return f"({e.op}{code})", e.type
         if k == "binary":
-            return self.binary(e)
+            return self.binary(e), e.type
         if k == "ternary":
             c, _ = self.expr(e.args[0])
-            a, ta = self.expr(e.args[1])
+            a, _ = self.expr(e.args[1])
             b, _ = self.expr(e.args[2])
-            return f"({a} if {c} else {b})", ta
+            return f"({a} if {c} else {b})", e.type
         if k == "call":
-            return self.call(e)
+            return self.call(e), e.type
         self.fail(f"unsupported expression '{k}'")
 
-    def binary(self, e: Expr) -> tuple:
+    def binary(self, e: Expr) -> str:
+        """The code of a binary operation: integer ``/`` and ``%`` of the checker's int operands truncate as
+        in C, a double operand makes them the doubles' (``_qdiv``, ``_qmod``)."""
         op = e.op
         left, right = e.args
-        a, ta = self.expr(left)
-        b, tb = self.expr(right)
+        a, _ = self.expr(left)
+        b, _ = self.expr(right)
         if op in ("&&", "and"):
-            return f"({a} and {b})", VT("bool", 0, 1)
+            return f"({a} and {b})"
         if op in ("||", "or"):
-            return f"({a} or {b})", VT("bool", 0, 1)
+            return f"({a} or {b})"
         if op == "imply":
-            return f"((not {a}) or {b})", VT("bool", 0, 1)
+            return f"((not {a}) or {b})"
         if op in ("<", "<=", ">", ">=", "==", "!="):
-            for clock, other, other_e in ((left, right, right), (right, left, left)):
+            for clock, other in ((left, right), (right, left)):
                 if clock.type.kind == "clock":
-                    self.clock_constraint(op, other_e, other.type)
-            return f"({a} {op} {b})", VT("bool", 0, 1)
+                    self.clock_constraint(op, other)
+            return f"({a} {op} {b})"
         if left.type.kind == "clock" or right.type.kind == "clock":
             self.fail("clocks in queries may only be compared with constants (x ~ c)")
-        t = VT("double") if e.type.kind == "double" else VT("int", -(2 ** 31), 2 ** 31 - 1)
         if op in ("/", "%"):
             what = f"{self.where}: {'division' if op == '/' else 'modulo'} by zero in {unparse(e)!r}"
-            return f"{'_qdiv' if op == '/' else '_qmod'}({a}, {b}, {what!r})", t
+            return f"{'_qdiv' if op == '/' else '_qmod'}({a}, {b}, {what!r})"
         if op in ("+", "-", "*"):
-            return f"({a} {op} {b})", t
+            return f"({a} {op} {b})"
         self.fail(f"operator '{op}' is not supported in queries")
 
-    def clock_constraint(self, op: str, other_e, other_t) -> None:
+    def clock_constraint(self, op: str, other_e: Expr) -> None:
         if op in ("<", ">", "!="):
             self.fail(f"strict clock constraint '{op}' in a query: integer-time verification is exact only "
                       "for closed constraints (<=, >=, ==)")
-        if other_t.kind == "clock":
+        if other_e.type.kind == "clock":
             self.fail("clock differences in queries are not digitised")
         code, _ = self.expr(other_e)
         if "_S" in code:
@@ -249,13 +252,11 @@ class PropertyCompiler:
             self.fail(f"clock bound {v} is not an integer: digitisation cannot treat it exactly")
         self.constants.append(int(v))
 
-    def call(self, e: Expr) -> tuple:
+    def call(self, e: Expr) -> str:
         function = e.value
         sym = self.net.global_scope.lookup(function)
         if sym is None or sym.kind != "func":
             self.fail(f"unknown function '{function}'")
-        if len(e.args) != len(sym.params):
-            self.fail(f"'{function}' takes {len(sym.params)} argument(s)")
         args = []
         for a, (pname, pt, ref) in zip(e.args, sym.params):
             if ref or not pt.scalar:
@@ -264,8 +265,7 @@ class PropertyCompiler:
         self.n += 1
         fname = f"_f{self.n}"
         self.ns[fname] = self.net.ns[sym.py]
-        t = sym.t if sym.t.kind != "void" else VT("bool", 0, 1)
-        return f"(_load(_S), {fname}({', '.join(args)}))[1]", t
+        return f"(_load(_S), {fname}({', '.join(args)}))[1]"
 
 
 def checked_model(net: Network) -> CheckedModel:

@@ -285,6 +285,10 @@ class Network:
             self._partial[key] = fn
         return fn
 
+    def _read_all(self, state: tuple) -> tuple:
+        """Every leaf read from the namespace (a partial read's signature)."""
+        return self._pack()
+
     def _exec(self, text: str, name: str):
         code: dict = {}
         exec(compile(text, "<uppaal network layout>", "exec"), self.ns, code)
@@ -445,8 +449,8 @@ class _Plan:
     whole state is loaded and read.
     """
 
-    __slots__ = ("locs", "committed", "urgent", "delay_invariants", "entries", "static", "cache", "delay_ok",
-                 "guard_touched", "guard_load", "delay_touched", "calls", "compiled")
+    __slots__ = ("locs", "committed", "urgent", "delay_invariants", "entries", "cache", "delay_ok",
+                 "guard_touched", "guard_load", "delay_touched", "calls", "compiled", "guarded", "bits")
 
     #: states after which a location vector's partial loads and reads are compiled into one function each
     COMPILE_AFTER = 200
@@ -469,7 +473,14 @@ class _Plan:
         plan.committed = committed
         plan.urgent = urgent
         plan.entries = entries
-        plan.static = all(g is None for _, _, _, g, _, _ in entries)
+        plan.guarded = tuple((1 << j, pi, e, sel, g) for j, (pi, e, sel, g) in enumerate(
+            (pi, e, sel, g) for pi, e, sel, g, _, _ in entries if g is not None))
+        plan.bits = {}  # entry index -> its bit in the set of failed guards
+        j = 0
+        for k, (_, _, _, g, _, _) in enumerate(entries):
+            if g is not None:
+                plan.bits[k] = 1 << j
+                j += 1
         plan.cache = {}
         plan.delay_invariants = [inv for inv in (net.processes[pi].locations[li].invariant
                                                  for pi, li in enumerate(locs)) if inv is not None]
@@ -480,7 +491,7 @@ class _Plan:
             plan.delay_touched |= net._clock_vars  # the delay adds 1 to every clock
         plan.calls = 0
         plan.compiled = False
-        plan.guard_load = _FULL if plan.guard_touched is None else net.partial_load(plan.guard_touched)
+        plan.guard_load = net._unpack if plan.guard_touched is None else net.partial_load(plan.guard_touched)
         return plan
 
     def compile(self, net: "Network") -> None:
@@ -489,14 +500,16 @@ class _Plan:
         if self.guard_touched is not None:
             self.guard_load = net.partial_load(self.guard_touched, True)
         for key in list(self.cache):
-            self.cache[key] = self.moves(net, tuple(range(len(self.entries))) if key is None else key)
+            self.cache[key] = self.moves(net, key)
 
-    def moves(self, net: "Network", enabled: tuple) -> tuple:
-        """(moves, urgent synchronisation, how to reload before the delay) of the enabled entries
-        (indices into ``entries``), as the reference builds them, each move with its precomputed
-        facts."""
+    def moves(self, net: "Network", failed: int) -> tuple:
+        """(moves, urgent synchronisation, how to load and read around the delay) when the guards
+        of the entries with the bits ``failed`` are false, as the reference builds them, each move
+        with its precomputed facts."""
         internal, sends, recvs = [], {}, {}
-        for k in enabled:
+        for k in range(len(self.entries)):
+            if self.bits.get(k, 0) & failed:
+                continue
             pi, e, sel, _, channel, send = self.entries[k]
             if channel is None:
                 internal.append(((pi, e, sel),))
@@ -538,54 +551,81 @@ class _Plan:
             invs = [inv for inv in (procs[pi].locations[li].invariant for pi, li in enumerate(new))
                     if inv is not None]
             touched = _union(net, [u for u, _, _, _ in updates] + invs)
-            load = _FULL if touched is None else net.partial_load(touched, self.compiled)
-            read = net._pack if touched is None else net.partial_read(touched, self.compiled)
+            load = net._unpack if touched is None else net.partial_load(touched, self.compiled)
+            read = net._read_all if touched is None else net.partial_read(touched, self.compiled)
             out.append((move, tuple(new), tuple(updates), tuple(invs), any(e.controllable for _, e, _ in move),
-                        load, read, touched is not None))
+                        load, read))
         t = self.delay_touched
-        delay = (_FULL, net._pack, False) if t is None else (
-            net.partial_load(t, self.compiled), net.partial_read(t, self.compiled), True)
+        delay = (net._unpack, net._read_all) if t is None else (
+            net.partial_load(t, self.compiled), net.partial_read(t, self.compiled))
         return tuple(out), urgent_sync, delay
 
     def successors(self, net: "Network", state: tuple) -> list:
         self.calls += 1
         if self.calls == self.COMPILE_AFTER:
             self.compile(net)
-        unpack = net._unpack
         cost = net.cost
-        if self.static:
-            hit = self.cache.get(None)
-            if hit is None:
-                hit = self.cache[None] = self.moves(net, tuple(range(len(self.entries))))
-        else:
-            if self.guard_load is _FULL or cost is not None:
-                unpack(state)
+        failed = 0
+        if self.guarded:
+            if cost is not None:
+                net._unpack(state)
             elif self.guard_load is not None:
                 self.guard_load(state)
-            enabled = []
-            for k, (pi, e, sel, guard, _, _) in enumerate(self.entries):
-                if guard is not None:
-                    try:
-                        if not guard(*sel):
-                            continue
-                    except EvaluationError as err:
-                        raise net._abort(err, net.processes[pi], e, "guard") from None
-                enabled.append(k)
-            enabled = tuple(enabled)
-            hit = self.cache.get(enabled)
-            if hit is None:
-                hit = self.cache[enabled] = self.moves(net, enabled)
-        moves, urgent_sync, (delay_load, delay_read, delay_partial) = hit
+            for bit, pi, e, sel, guard in self.guarded:
+                try:
+                    if not guard(*sel):
+                        failed |= bit
+                except EvaluationError as err:
+                    raise net._abort(err, net.processes[pi], e, "guard") from None
+        hit = self.cache.get(failed)
+        if hit is None:
+            hit = self.cache[failed] = self.moves(net, failed)
+        moves, urgent_sync, (delay_load, delay_read) = hit
+        if cost is not None:
+            return self._with_cost(net, state, moves, urgent_sync, cost)
         out = []
-        ns = net.ns
-        pack = net._pack
-        for move, new, updates, invs, ctrl, load, read, partial in moves:
-            if cost is not None or load is _FULL:
-                unpack(state)
-            elif load is not None:
+        for move, new, updates, invs, ctrl, load, read in moves:
+            if load is not None:
                 load(state)
-            if cost is not None:
-                ns[cost[0]] = _PROBE
+            for update, sel, pi, e in updates:
+                try:
+                    update(*sel)
+                except EvaluationError as err:
+                    raise net._abort(err, net.processes[pi], e, "update") from None
+            try:
+                if invs:
+                    ok = True
+                    for inv in invs:
+                        if not inv():
+                            ok = False
+                            break
+                    if not ok:
+                        continue
+                nxt = new + read(state)
+            except EvaluationError as err:
+                raise net._abort(err, net.processes[move[0][0]], move[0][1], "invariant") from None
+            out.append((nxt, ctrl, move, None))
+        if self.delay_ok and not urgent_sync:
+            if delay_load is not None:
+                delay_load(state)
+            net._delay()
+            try:
+                for inv in self.delay_invariants:
+                    if not inv():
+                        return out
+                out.append((self.locs + delay_read(state), True, None, None))
+            except EvaluationError as err:
+                raise VerificationAborted(f"{net.path}: invariant after a delay: {err}") from None
+        return out
+
+    def _with_cost(self, net: "Network", state: tuple, moves, urgent_sync: bool, cost) -> list:
+        """The successors with the change of the cost clock ``cost[0]`` along each (minE / maxE): the
+        whole state is loaded before each move and the clock set to a probe value."""
+        unpack, ns, pack = net._unpack, net.ns, net._pack
+        out = []
+        for move, new, updates, invs, ctrl, _, _ in moves:
+            unpack(state)
+            ns[cost[0]] = _PROBE
             for update, sel, pi, e in updates:
                 try:
                     update(*sel)
@@ -599,27 +639,21 @@ class _Plan:
                         break
                 if not ok:
                     continue
-                nxt = new + (read(state) if partial else pack())
+                nxt = new + pack()
             except EvaluationError as err:
                 raise net._abort(err, net.processes[move[0][0]], move[0][1], "invariant") from None
-            out.append((nxt, ctrl, move, None if cost is None else _probed(ns[cost[0]])))
+            out.append((nxt, ctrl, move, _probed(ns[cost[0]])))
         if self.delay_ok and not urgent_sync:
-            if cost is not None or delay_load is _FULL:
-                unpack(state)
-            elif delay_load is not None:
-                delay_load(state)
-            rate = None
-            locs = self.locs
-            if cost is not None:
-                rate = 1.0  # a hybrid clock without a rate in its location grows like a clock
-                for pi, li in enumerate(locs):
-                    fn = cost[1].get((pi, li))
-                    if fn is not None:
-                        try:
-                            rate = float(fn())
-                        except EvaluationError as err:
-                            raise VerificationAborted(f"{net.path}: the rate of the cost: {err}") from None
-                        break
+            unpack(state)
+            rate = 1.0  # a hybrid clock without a rate in its location grows like a clock
+            for pi, li in enumerate(self.locs):
+                fn = cost[1].get((pi, li))
+                if fn is not None:
+                    try:
+                        rate = float(fn())
+                    except EvaluationError as err:
+                        raise VerificationAborted(f"{net.path}: the rate of the cost: {err}") from None
+                    break
             net._delay()
             try:
                 ok = True
@@ -628,14 +662,10 @@ class _Plan:
                         ok = False
                         break
                 if ok:
-                    out.append((locs + (delay_read(state) if delay_partial and cost is None else pack()), True,
-                                None, None if rate is None else ("d", rate)))
+                    out.append((self.locs + pack(), True, None, ("d", rate)))
             except EvaluationError as err:
                 raise VerificationAborted(f"{net.path}: invariant after a delay: {err}") from None
         return out
-
-
-_FULL = object()  # load the whole state
 
 
 def _has_clock(t: VT) -> bool:

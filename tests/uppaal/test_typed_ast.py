@@ -241,3 +241,16 @@ def test_the_checkers_types_are_the_evaluators(typing_pair, text):
         except EvaluationError as err:
             raise AssertionError(f"{text}: the evaluator refuses what the checker typed: {err}") from None
         assert got == node.type.kind, (text, node.kind, node.op, node.type.kind, got)
+
+
+def test_kept_trees_are_bounded(monkeypatch):
+    from commonupproad.uppaal.lang import parser as P
+    monkeypatch.setattr(P, "_KEEP_CHARS", 100)
+    big = "int b0 = 1; " * 20  # 240 characters: not kept
+    a, _ = P.parse_declarations(big)
+    assert not any(x is y for x, y in zip(a, P.parse_declarations(big)[0]))
+    texts = [f"int k{i} = {i}; int m{i} = {i};" for i in range(8)]  # 8 x 24 characters: the oldest go
+    for t in texts:
+        P.parse_declarations(t)
+    assert sum(len(k[0]) for k in P._PARSED) <= 100
+    assert (texts[-1], frozenset(), False) in P._PARSED and (texts[0], frozenset(), False) not in P._PARSED

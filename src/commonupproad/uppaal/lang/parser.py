@@ -582,9 +582,9 @@ def parse_declarations(text: str, type_names=(), system: bool = False, claim: bo
         decls = p.parse_declarations(system)
         _check_depth(decls, p)
         kept = (tuple(decls), frozenset(p.type_names))
-        if not claim:
+        if not claim and len(text) <= _KEEP_CHARS:
             _PARSED[key] = kept
-            while len(_PARSED) > _KEEP:
+            while len(_PARSED) > _KEEP or sum(len(k[0]) for k in _PARSED) > _KEEP_CHARS:
                 _PARSED.popitem(last=False)
     elif not claim:
         _PARSED.move_to_end(key)
@@ -593,7 +593,8 @@ def parse_declarations(text: str, type_names=(), system: bool = False, claim: bo
 
 #: the declaration trees the evaluator parsed, by (text, type names, system), until the checker claims them
 _PARSED: "collections.OrderedDict" = collections.OrderedDict()
-_KEEP = 32
+_KEEP = 32  # texts, and at most this many characters of them (a paper model's trees: about 3 MB)
+_KEEP_CHARS = 4_000_000
 
 
 def parse_expression(text: str, type_names=()) -> Expr | None:

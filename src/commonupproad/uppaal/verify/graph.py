@@ -81,10 +81,10 @@ class SuccessorCache:
         self.table: dict = {}
 
     def __call__(self, state: tuple) -> list:
+        """``(next state, controllable, move, cost change)`` per successor (``move`` None: the delay)."""
         r = self.table.get(state)
         if r is None:
-            r = self.table[state] = [(nxt, ctrl, move is None, cst) for nxt, ctrl, move, cst in
-                                     self.net.successors(state)]
+            r = self.table[state] = self.net.successors(state)
         return r
 
 
@@ -187,10 +187,10 @@ def explore(net: Network, limits: Limits = Limits(), progress: Optional[Callable
             if costs is not None:
                 row = []
             dpos = -1
-            for nxt, ctrl, is_delay, cst in successors(states[i]):
+            for nxt, ctrl, move, cst in successors(states[i]):
                 if costs is not None:
                     row.append(cst)
-                if is_delay:
+                if move is None:
                     dpos = len(out)
                 j = index.get(nxt)
                 if j is None:

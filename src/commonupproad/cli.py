@@ -71,6 +71,8 @@ class LazyGroup(click.Group):
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 70
+#: random seeds: the non-negative 64-bit integers (numpy's generators refuse negative ones)
+SEED = click.IntRange(0, 2 ** 63 - 1)
 #: largest magnitude of an acceleration (m/s^2), yaw rate or steering rate (rad/s) on the command line
 MAX_INPUT = 1e3
 
@@ -325,7 +327,7 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
 @click.option("--reset-no-better", type=int, default=None, help="Learning: iterations without improvement "
               "before returning to the best strategy.")
 @click.option("--max-reset-learning", type=int, default=None, help="Learning: max such resets.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of learning and simulate.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of learning and simulate.")
 def query(scenario: Optional[Path], query_text: Optional[str], demo_name: Optional[str], queries: tuple[str, ...],
           query_file: Optional[Path], planning_problem: Optional[int], preset: Optional[str],
           horizon: Optional[int], period_steps: Optional[int], opponents: Optional[str], collision: Optional[str],
@@ -494,7 +496,7 @@ def uppaal_check(model: Path) -> int:
 @click.option("--state-budget", type=int, default=5_000_000, show_default=True, help="Max states to store.")
 @click.option("--time-limit", type=float, default=None,
               help="Max time (s) of building the network, exploring and every query, counted from the command's start.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of simulate's random runs.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of simulate's random runs.")
 @click.option("--kernels", type=click.Choice(["auto", "now", "off"]), default="auto", show_default=True,
               help="The model's stateless functions as numba kernels: once their Python has cost 1 CPU second "
                    "(auto; at once where this machine caches their machine code), from the first call (now: "

@@ -256,3 +256,25 @@ def test_damaged_experiments_cache_entry_is_recomputed(tmp_path, demo_dir):
     for damage in ("[1, 2]", "{", '"text"', "null", "{" * 5000):
         p.write_text(damage)
         assert cache.load("exp1", demo_dir["overtake"], settings) is None
+
+
+@pytest.mark.parametrize("seed", ["-1", "9223372036854775808", "1.5"])
+def test_a_seed_outside_the_64_bit_range_is_one_line_and_exit_2(seed):
+    for args in (["query", "--demo-name", "tjunction", "--seed", seed, "simulate[<=2;1]{speed}"],
+                 ["uppaal", "verify", "model.xml", "-q", "E<> true", "--seed", seed]):
+        r = run_cli(args)
+        assert r.code == 2, (args, r)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "--seed" in lines[0] and not r.stdout.strip(), (args, r)
+
+
+def test_a_negative_seed_is_refused_by_the_python_api():
+    from commonupproad.engine.learn import LearningOptions
+    from commonupproad.errors import InputError
+    from commonupproad.query.model import Model
+
+    with pytest.raises(InputError, match="seed"):
+        LearningOptions(seed=-1).validate()
+    with pytest.raises(InputError, match="seed"):
+        Model(game=None, seed=-1)
+    assert LearningOptions(seed=2 ** 63 - 1).validate().seed == 2 ** 63 - 1

@@ -107,6 +107,9 @@ class LearningOptions:
             raise InputError("learning options epsilon, memory and trace must lie in [0, 1]")
         if self.split_t <= 0 or self.crash_cost < 0:
             raise InputError("learning option split_t must be positive and crash_cost non-negative")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or \
+                not 0 <= int(self.seed) < 2 ** 63:
+            raise InputError(f"learning option seed must be an integer in [0, 2^63), got {self.seed!r}")
         return self
 
     def scaled(self, factor: float) -> "LearningOptions":

@@ -51,6 +51,7 @@ from ..engine.explore import DISALLOWED, GameGraph, Limits, explore
 from ..engine.fixpoint import INCONCLUSIVE, NOT_SATISFIED, SATISFIED, PermissiveStrategy, solve
 from ..engine.verify import verify_under
 from ..uppaal.lang import formula as A
+from ..errors import InputError
 from .errors import UnsupportedQuery
 from .expressions import CompiledExpr, builtin_property, compile_expression, unparse
 from ..uppaal.lang.query import parse_query, parse_query_file
@@ -148,6 +149,11 @@ class Model:
     deadline: Optional[Deadline] = None
     #: names of strategies whose defining query was inconclusive (queries under them are inconclusive too)
     _unfinished: set = field(default_factory=set)
+
+    def __post_init__(self):
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or \
+                not 0 <= int(self.seed) < 2 ** 63:
+            raise InputError(f"the seed of simulate must be an integer in [0, 2^63), got {self.seed!r}")
 
     @property
     def graph(self) -> GameGraph:

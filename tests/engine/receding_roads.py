@@ -201,3 +201,37 @@ def side_lanelet_road(path: Path, linked: bool = True, side_type: LaneletType = 
     CommonRoadFileWriter(sc, pps, author="t", affiliation="t", source="t", tags=set()).write_to_file(
         str(path), OverwriteExistingFile.ALWAYS)
     return path
+
+
+def curve_road(path: Path, radius: float, angle: float, v0: float, goal_steps: tuple[int, int],
+               straight_in: float = 30.0, straight_out: float = 40.0, width: float = WIDTH,
+               name: str = "ZAM_Curve-1_1_T-1") -> Path:
+    """One lanelet: ``straight_in`` m along x, a left bend of ``radius`` m through ``angle`` rad, then
+    ``straight_out`` m straight; the ego at x=5 heading +x at ``v0``, the goal a box over the last 20 m of the
+    exit straight (across the lane, heading within 0.5 rad of the exit's) within the time steps ``goal_steps``."""
+    step = 0.5
+    centre = [np.array([x, 0.0]) for x in np.arange(0.0, straight_in, step)]
+    heading = [0.0] * len(centre)
+    n_arc = max(int(np.ceil(radius * angle / step)), 2)
+    for a in np.linspace(0.0, angle, n_arc + 1):
+        centre.append(np.array([straight_in + radius * np.sin(a), radius * (1.0 - np.cos(a))]))
+        heading.append(a)
+    end, direction = centre[-1], np.array([np.cos(angle), np.sin(angle)])
+    for d in np.arange(step, straight_out + step / 2, step):
+        centre.append(end + d * direction)
+        heading.append(angle)
+    centre = np.array(centre)
+    normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
+    left, right = centre + 0.5 * width * normal, centre - 0.5 * width * normal
+    sc = Scenario(0.1, ScenarioID.from_benchmark_id(name, "2020a"))
+    sc.lanelet_network.add_lanelet(Lanelet(left, centre, right, 100, lanelet_type={LaneletType.URBAN}))
+    init = InitialState(time_step=0, position=np.array([5.0, 0.0]), orientation=0.0, velocity=v0, yaw_rate=0.0,
+                        slip_angle=0.0, acceleration=0.0)
+    goal_centre = end + (straight_out - 10.0) * direction
+    goal = GoalRegion([CustomState(time_step=Interval(*goal_steps),
+                                   position=Rectangle(20.0, width, goal_centre, angle),
+                                   orientation=AngleInterval(angle - 0.5, angle + 0.5))])
+    pps = PlanningProblemSet([PlanningProblem(1000, init, goal)])
+    CommonRoadFileWriter(sc, pps, author="t", affiliation="t", source="t", tags=set()).write_to_file(
+        str(path), OverwriteExistingFile.ALWAYS)
+    return path

@@ -183,7 +183,9 @@ def test_retries_are_bounded_by_explored_states_not_by_the_clock(tmp_path):
     none = plan_receding(task, route=route, ropts=RecedingOptions(retry_states=0))
     assert not any("guidance schedule(s) tried" in n for n in none.notes)  # the first plan's states used it up
     every = plan_receding(task, route=route, ropts=RecedingOptions(retry_time=None))
-    assert "5 guidance schedule(s) tried" in every.notes[0]
+    ro = RecedingOptions()
+    n = 1 + len(ro.retry_schedules) + len(ro.retry_horizons) + len(ro.retry_overrides)  # 8 by default
+    assert f"{n} guidance schedule(s) tried" in every.notes[0]
     assert np.array_equal(none.states, every.states)
 
 

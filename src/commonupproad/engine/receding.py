@@ -73,6 +73,11 @@ class RecedingOptions:
     #: steering level 1 is ``0, +-r, +-3r, +-r_max`` (see ``_steering_rates``), extra periods lengthen the
     #: stage's horizon (a goal or a fail-safe state farther ahead); () never escalates
     escalation: tuple[tuple[int, int], ...] = ((1, 0), (0, 1), (1, 1))
+    #: a stage whose best run starts by braking with its hardest braking action (the stage's action set cannot
+    #: keep the speed safely, e.g. into a tight curve) is explored and solved again with the richer action set
+    #: (the steering rates of escalation level 1 and the midpoints between the accelerations, see
+    #: ``_stage_options``); its best run is committed when it costs less.  False: never
+    richer_on_brake: bool = True
     progress_weight: float = 1.0
     early_weight: float = 3.0
     late_weight: float = 3.0
@@ -111,9 +116,16 @@ class RecedingOptions:
     retry_horizons: tuple[int, ...] = (1,)
     #: then complete plans with these option overrides, each ((field, value), ...): by default a harder
     #: braking action (9 m/s^2) with a livelier advisory speed (8 m/s^2 lateral), for tight bends in a
-    #: short goal window; they are tried *first* when the route at the advisory speed cannot reach the goal in its
-    #: time window (``schedule_slack`` of it, ``Route.min_time``)
-    retry_overrides: tuple[tuple[tuple[str, object], ...], ...] = ((("hard_brake", 9.0), ("curve_lateral", 8.0)),)
+    #: short goal window, then the same braking without charging an early arrival (``early_weight`` 0) at
+    #: advisory speeds of 8, 6 and 4 m/s^2 lateral (how fast a tight bend can be taken depends on the line the
+    #: ego drives, which the route's centre line does not know); they are tried *first* when the route at the
+    #: advisory speed cannot reach the goal in its time window (``schedule_slack`` of it, ``Route.min_time``):
+    #: then arriving early is not the risk, arriving late is
+    retry_overrides: tuple[tuple[tuple[str, object], ...], ...] = (
+        (("hard_brake", 9.0), ("curve_lateral", 8.0)),
+        (("hard_brake", 9.0), ("curve_lateral", 8.0), ("early_weight", 0.0)),
+        (("hard_brake", 9.0), ("curve_lateral", 6.0), ("early_weight", 0.0)),
+        (("hard_brake", 9.0), ("curve_lateral", 4.0), ("early_weight", 0.0)))
     #: retries start only while fewer than this many states have been explored by every plan so far (a bound
     #: that does not depend on the machine's load; the time limit and the state budget bound them too)
     retry_states: int = 3_000_000
@@ -336,13 +348,20 @@ def _steering_rates(options: GameOptions, task: PlanningTask, v: float, ropts: R
 
 def _stage_options(options: GameOptions, task: PlanningTask, v: float, ropts: RecedingOptions,
                    level: int = 0, route: Optional[Route] = None,
-                   real: Optional[np.ndarray] = None) -> Optional[GameOptions]:
+                   real: Optional[np.ndarray] = None, fine: bool = False) -> Optional[GameOptions]:
     """The stage's action set: the preset's accelerations (plus ``hard_brake``) times the steering rates of
-    :func:`_steering_rates` at ``level``; None at level 0 when that is the preset's own action set."""
+    :func:`_steering_rates` at ``level``; None at level 0 when that is the preset's own action set.
+    ``fine``: the accelerations also hold the midpoint between each two neighbouring ones (finer braking and
+    speeding up), and the steering rates are those of level 1 where it adds any (else of level 0)."""
     inputs = np.asarray(options.inputs, dtype=float)
     accs = sorted(set(float(a) for a in inputs[:, 1]))
     if ropts.hard_brake is not None and -ropts.hard_brake not in accs:
         accs = sorted(accs + [-float(ropts.hard_brake)])
+    if fine:
+        accs = sorted(set(accs) | {round(0.5 * (a + b), 3) for a, b in zip(accs, accs[1:])})
+        rates = _steering_rates(options, task, v, ropts, 1, route, real) or \
+            _steering_rates(options, task, v, ropts, 0, route, real)
+        return options.with_(inputs=tuple((float(d), a) for d in rates for a in accs), action_names=())
     rates = _steering_rates(options, task, v, ropts, level, route, real)
     if rates is None:
         return None
@@ -392,6 +411,56 @@ def _solve_stage(graph: GameGraph, failsafe: Optional[FailSafe], h: int, deadlin
 
 #: terminal states per call of the fail-safe check (the deadline is consulted between calls)
 FAILSAFE_BLOCK = 8192
+
+#: StageRecord.steering_level of a stage played with the richer action set (``RecedingOptions.richer_on_brake``)
+RICHER = 2
+
+
+def _hardest_brake(game: TimedGame, action: int) -> bool:
+    """Whether ``action`` brakes with the stage's hardest braking action (its lowest, negative acceleration)."""
+    accs = np.asarray(game.dynamics.inputs, dtype=float)[:, 1]
+    return bool(accs[action] < 0 and accs[action] <= float(np.min(accs)))
+
+
+def _richer_stage(task: PlanningTask, options: GameOptions, ropts: RecedingOptions, route: Optional[Route],
+                  base: TimedGame, q: np.ndarray, ts: int, h: int, real: np.ndarray, budget: "_Budget",
+                  solved: Optional["_StageCache"], failsafe: FailSafe, cost: GoalCost):
+    """The stage from ``q`` at ``ts`` over ``h`` periods with the richer action set (``_stage_options(fine=True)``):
+    explored, solved for ``A[ safe U (goal or fail-safe terminal) ]`` and its best run found by the DP, as the
+    default stage is.  Returns (game, graph, allowed, terminals, fail-safe terminals, fixed-point states,
+    actions, goal period, value), or None when it has no strategy or a limit stopped it (the default stage's
+    run stays: it is safe on its own)."""
+    stage_opts = _stage_options(options, task, float(real[3]), ropts, 0, route, real, fine=True)
+    game = StageGame(base, q, ts, h, stage_opts)
+    cap = min(ropts.max_states_per_stage, budget.states)
+    key = (q.tobytes(), int(ts), h, stage_opts, cap >= ropts.max_states_per_stage,
+           failsafe.identity() if ropts.failsafe else None)
+    hit = solved.get(key) if solved is not None else None
+    try:
+        if hit is not None:
+            graph, (ok, allowed, terms, fs_count), _ = hit
+        else:
+            graph = explore(game, Limits(max_states=cap, time_limit=max(budget.left(), 0.01),
+                                         max_memory_gb=budget.memory_gb))
+            budget.states -= graph.stats.states
+            if graph.stats.stopped_by == "interrupt":  # Ctrl-C: the plan stops, as in any stage
+                raise KeyboardInterrupt
+            if not graph.complete:
+                return None
+            masks: list = []
+            ok, allowed, terms, fs_count = _solve_stage(graph, failsafe if ropts.failsafe else None, h,
+                                                        budget.until(), masks)
+            if solved is not None:
+                solved.put(key, (graph, (ok, allowed, terms, fs_count), masks))
+        if not ok:
+            return None
+        best, value = _stage_dp(graph, allowed, cost, ropts.terminal_periods, budget.until())
+    except TimeLimitReached:
+        return None
+    qs, acts, goal_period = _follow(graph, allowed, best)
+    if not acts:
+        return None
+    return game, graph, allowed, terms, fs_count, qs, acts, goal_period, value
 
 
 class _StageCache:
@@ -745,13 +814,19 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
                 continue
             cost.reset(float(states[-1][0]), float(states[-1][1]), ts)
             try:
-                best, _ = _stage_dp(graph, allowed, cost, ropts.terminal_periods, budget.until())
+                best, value = _stage_dp(graph, allowed, cost, ropts.terminal_periods, budget.until())
             except TimeLimitReached as stop:
                 verdict, stopped_by = PLAN_INCONCLUSIVE, "time limit"
                 notes.append(f"time step {ts}: stopped by the time limit during {stop.phase} "
                              f"({graph.stats.states} states)")
                 break
             qs, acts, goal_period = _follow(graph, allowed, best)
+            if ropts.richer_on_brake and goal_period is None and acts and _hardest_brake(game, acts[0]):
+                richer = _richer_stage(task, options, ropts, route, base, q, ts, h, states[-1], budget, solved,
+                                       failsafe, cost)
+                if richer is not None and richer[-1] < value - 1e-9:
+                    game, graph, allowed, terms, fs_count, qs, acts, goal_period, value = richer
+                    level = RICHER
             n_commit = goal_period if goal_period is not None else min(ropts.commit, len(acts))
             if n_commit == 0:  # cannot happen under a satisfied strategy; guard against an empty commit
                 verdict = SAFE_NO_GOAL

@@ -7,7 +7,7 @@ state), judged against a PlanningProblemSet holding only that planning problem. 
 success, planning time (reading the file to the solution; validation not included), path length (m) and
 duration (s) of the trajectory, and the reason on failure.  The reactive planner needs the ``bench`` extra.
 
-Limits: ours plans with ``plan``'s default options and its 120 s wall-clock limit (``--time-limit``) times the
+Limits: ours plans with ``plan``'s default options and its 300 s wall-clock limit (``--time-limit``) times the
 1-minute load average per core at the file's start (at least 1), so that other processes on the machine do not
 decide the outcome; the peer gets ``--peer-time-limit`` CPU seconds of its own process per file
 (``--variant-peer-time-limit`` per variant).
@@ -130,7 +130,7 @@ def load_scale() -> float:
     return max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
 
 
-def run_ours(path: Path, timeout: float, time_limit: float = 120.0) -> dict:
+def run_ours(path: Path, timeout: float, time_limit: float = 300.0) -> dict:
     """Our planner as ``commonupproad plan FILE`` plans: the same planner (``auto``) and the same options
     (:func:`commonupproad.planning.plan_options`: continuous time, the strict rear-end rule, ...), judged by the
     checker; ``trajectory`` is kept.  Its wall-clock limit is ``time_limit`` s times :func:`load_scale` at the
@@ -303,7 +303,9 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=1, help="files planned at a time, each in its own process")
     ap.add_argument("--base-no-peer", action="store_true", help="skip the peer on the shared files (variants only)")
     ap.add_argument("--variant-peer-time-limit", type=float, default=10.0, help="CPU seconds per variant, peer")
-    ap.add_argument("--time-limit", type=float, default=120.0,
+    from commonupproad.planning import PLAN_TIME_LIMIT
+
+    ap.add_argument("--time-limit", type=float, default=PLAN_TIME_LIMIT,
                     help="our wall-clock limit per file (s; plan's default), times the load per core at its start")
     ap.add_argument("--variant-dir", default=None, help="where to write the variants (default: a temp dir)")
     args = ap.parse_args()

@@ -11,13 +11,13 @@ from commonupproad import planning
 from commonupproad.engine.receding import RecedingOptions
 from commonupproad.errors import InputError
 from commonupproad.game.options import preset
-from commonupproad.planning import PLAN_STATE_BUDGET, plan_options
+from commonupproad.planning import PLAN_STATE_BUDGET, PLAN_TIME_LIMIT, plan_options
 
 
 def test_plan_options_default_to_continuous_time_and_the_receding_defaults():
     options, receding = plan_options()
     assert options.time == "continuous" and options.dynamics == "ks"
-    assert receding == RecedingOptions(time_limit=300.0)
+    assert receding == RecedingOptions(time_limit=PLAN_TIME_LIMIT)
     sampled, _ = plan_options(time="sampled")
     assert sampled.time == "sampled"
     paper, _ = plan_options(preset("paper"))  # a model without continuous checks keeps the time steps only
@@ -31,8 +31,8 @@ def test_plan_options_default_to_continuous_time_and_the_receding_defaults():
 
 
 def test_the_command_line_plans_with_plan_options(tmp_path, monkeypatch):
-    """`plan FILE` hands run_plan exactly the options of plan_options() (with its time limit), and its state
-    budget is PLAN_STATE_BUDGET: what benchmarks/planning.py plans with."""
+    """`plan FILE` hands run_plan exactly the options of plan_options(), and its state budget and time limit
+    are PLAN_STATE_BUDGET and PLAN_TIME_LIMIT: what benchmarks/planning.py plans with."""
     from commonupproad.cli import cli
     from commonupproad.scenario.demos import DEMOS
 
@@ -50,9 +50,9 @@ def test_the_command_line_plans_with_plan_options(tmp_path, monkeypatch):
     result = click.testing.CliRunner().invoke(cli, ["plan", str(path), "--out", str(tmp_path / "o"), "--no-validate",
                                                     "--quiet"])
     assert isinstance(result.exception, Stop), result.output
-    options, receding = plan_options(time_limit=300.0)
+    options, receding = plan_options()
     assert seen["options"] == options and seen["receding"] == receding and seen["planner"] == "auto"
-    assert seen["limits"].max_states == PLAN_STATE_BUDGET
+    assert seen["limits"].max_states == PLAN_STATE_BUDGET and seen["limits"].time_limit == PLAN_TIME_LIMIT
 
 
 def test_the_benchmark_plans_with_plan_options(monkeypatch):
@@ -81,3 +81,6 @@ def test_the_benchmark_plans_with_plan_options(monkeypatch):
     options, ropts = plan_options(time_limit=120.0)
     assert seen["name"] == "auto" and seen["options"] == options and seen["ropts"] == ropts
     assert seen["options"].time == "continuous" and seen["limits"].max_states == PLAN_STATE_BUDGET
+    import inspect
+
+    assert inspect.signature(bench.run_ours).parameters["time_limit"].default == PLAN_TIME_LIMIT

@@ -181,11 +181,13 @@ def load_inputs(scenario_path: str | Path, planning_problem_id: Optional[int] = 
 
 #: the states ``commonupproad plan`` explores at most (``--state-budget``), over every stage and retry
 PLAN_STATE_BUDGET = 5_000_000
+#: the seconds ``commonupproad plan`` plans for at most (``--time-limit``), counted from the command's start
+PLAN_TIME_LIMIT = 300.0
 
 
 def plan_options(options: Optional[GameOptions] = None, time: Optional[str] = None, *,
                  stage_horizon: Optional[int] = None, commit_steps: Optional[int] = None,
-                 brake: Optional[float] = None, time_limit: float = 300.0,
+                 brake: Optional[float] = None, time_limit: float = PLAN_TIME_LIMIT,
                  rear_end: str = "strict"):
     """The game and receding-horizon options ``commonupproad plan`` plans with (the command line, the batch
     and the benchmarks call this): ``options`` (default: the ``default`` preset) with its time semantics

@@ -2,9 +2,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from commonupproad.engine.receding import (GOAL_REACHED, RICHER, SAFE_NO_GOAL, RecedingOptions, _hardest_brake,
                                            _stage_options, plan_receding)
+from commonupproad.errors import InputError
 from commonupproad.game.options import preset
 from commonupproad.game.timed_game import TimedGame
 from commonupproad.planning import plan_options
@@ -39,6 +41,9 @@ def test_richer_action_set_takes_a_tight_bend_the_default_one_brakes_for(tmp_pat
     default = plan_receding(task, options, route, RecedingOptions(richer_on_brake=False, **ONCE))
     assert default.verdict == SAFE_NO_GOAL, default.notes
     assert not any(st.steering_level == RICHER for st in default.stages)
+    # the richer stages' state bound: none may be explored, and the plan is the default one
+    bounded = plan_receding(task, options, route, RecedingOptions(richer_states=0, **ONCE))
+    assert np.array_equal(bounded.states, default.states)
     richer = plan_receding(task, options, route, RecedingOptions(**ONCE))
     assert richer.verdict == GOAL_REACHED, richer.notes
     assert any(st.steering_level == RICHER for st in richer.stages)
@@ -70,6 +75,8 @@ def test_the_richer_action_set_refines_the_accelerations_and_steering(tmp_path):
     lowest = [i for i, (_, a) in enumerate(fine.inputs) if a == min(fine_accs)]
     assert all(_hardest_brake(game, i) for i in lowest)
     assert not any(_hardest_brake(game, i) for i, (_, a) in enumerate(fine.inputs) if a > min(fine_accs))
+    with pytest.raises(InputError):
+        RecedingOptions(richer_states=-1).validate()
     # at a speed where level 0 already has the preset's rate, the fine set keeps level 0's rates
     slow = _stage_options(opts, task, 1.0, ro, fine=True)
     assert {r for r, _ in slow.inputs} == {r for r, _ in (_stage_options(opts, task, 1.0, ro) or opts).inputs}

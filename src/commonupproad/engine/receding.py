@@ -78,6 +78,11 @@ class RecedingOptions:
     #: (the steering rates of escalation level 1 and the midpoints between the accelerations, see
     #: ``_stage_options``); its best run is committed when it costs less.  False: never
     richer_on_brake: bool = True
+    #: the richer stages of one plan explore at most this many states together (a richer stage that would need
+    #: more is given up, the default stage's run stays): a richer game grows with the cube of its actions, and on
+    #: a long route with many bends its stages would dominate the plan's time (a bound on states, not seconds:
+    #: the same plan on a loaded machine)
+    richer_states: int = 100_000
     progress_weight: float = 1.0
     early_weight: float = 3.0
     late_weight: float = 3.0
@@ -163,6 +168,8 @@ class RecedingOptions:
             raise InputError(f"curve_periods must be positive or None (got {self.curve_periods})")
         if not 0 < self.schedule_slack <= 1:
             raise InputError(f"schedule_slack must be in (0, 1] (got {self.schedule_slack})")
+        if self.richer_states < 0:
+            raise InputError(f"richer_states must be non-negative (got {self.richer_states})")
         if self.max_plan_steps < 1 or self.time_limit <= 0:
             raise InputError("max_plan_steps and time_limit must be positive")
         if not 0.0 <= self.arrive_fraction <= 1.0:
@@ -424,20 +431,19 @@ def _hardest_brake(game: TimedGame, action: int) -> bool:
 
 def _richer_stage(task: PlanningTask, options: GameOptions, ropts: RecedingOptions, route: Optional[Route],
                   base: TimedGame, q: np.ndarray, ts: int, h: int, real: np.ndarray, budget: "_Budget",
-                  solved: Optional["_StageCache"], failsafe: FailSafe, cost: GoalCost):
-    """The stage from ``q`` at ``ts`` over ``h`` periods with the richer action set (``_stage_options(fine=True)``):
-    explored, solved for ``A[ safe U (goal or fail-safe terminal) ]`` and its best run found by the DP, as the
-    default stage is.  Returns (game, graph, allowed, terminals, fail-safe terminals, fixed-point states,
-    actions, goal period, value), or None when it has no strategy or a limit stopped it (the default stage's
-    run stays: it is safe on its own)."""
+                  solved: Optional["_StageCache"], failsafe: FailSafe, cost: GoalCost, max_states: int):
+    """The stage from ``q`` at ``ts`` over ``h`` periods with the richer action set (``_stage_options(fine=True)``),
+    explored up to ``max_states`` states, solved for ``A[ safe U (goal or fail-safe terminal) ]`` and its best run
+    found by the DP, as the default stage is.  Returns ((game, graph, allowed, terminals, fail-safe terminals,
+    fixed-point states, actions, goal period, value) or None when it has no strategy or a limit stopped it --
+    the default stage's run stays: it is safe on its own --, the states its exploration counts)."""
     stage_opts = _stage_options(options, task, float(real[3]), ropts, 0, route, real, fine=True)
     game = StageGame(base, q, ts, h, stage_opts)
-    cap = min(ropts.max_states_per_stage, budget.states)
-    key = (q.tobytes(), int(ts), h, stage_opts, cap >= ropts.max_states_per_stage,
-           failsafe.identity() if ropts.failsafe else None)
+    cap = max(min(int(max_states), ropts.max_states_per_stage, budget.states), 1)
+    key = (q.tobytes(), int(ts), h, stage_opts, cap, failsafe.identity() if ropts.failsafe else None)
     hit = solved.get(key) if solved is not None else None
     try:
-        if hit is not None:
+        if hit is not None:  # counted as if explored: a retry plans as it would have without the cache
             graph, (ok, allowed, terms, fs_count), _ = hit
         else:
             graph = explore(game, Limits(max_states=cap, time_limit=max(budget.left(), 0.01),
@@ -446,21 +452,22 @@ def _richer_stage(task: PlanningTask, options: GameOptions, ropts: RecedingOptio
             if graph.stats.stopped_by == "interrupt":  # Ctrl-C: the plan stops, as in any stage
                 raise KeyboardInterrupt
             if not graph.complete:
-                return None
+                return None, int(graph.stats.states)
             masks: list = []
             ok, allowed, terms, fs_count = _solve_stage(graph, failsafe if ropts.failsafe else None, h,
                                                         budget.until(), masks)
             if solved is not None:
                 solved.put(key, (graph, (ok, allowed, terms, fs_count), masks))
+        used = int(graph.stats.states)
         if not ok:
-            return None
+            return None, used
         best, value = _stage_dp(graph, allowed, cost, ropts.terminal_periods, budget.until())
     except TimeLimitReached:
-        return None
+        return None, cap
     qs, acts, goal_period = _follow(graph, allowed, best)
     if not acts:
-        return None
-    return game, graph, allowed, terms, fs_count, qs, acts, goal_period, value
+        return None, used
+    return (game, graph, allowed, terms, fs_count, qs, acts, goal_period, value), used
 
 
 class _StageCache:
@@ -659,6 +666,7 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
     notes: list[str] = []
     pending = None  # (game, qstates, actions, first period index) of the last stage's uncommitted rest
     fallbacks = 0
+    richer_left = ropts.richer_states  # states the plan's richer stages may still explore
     verdict = None
     goal_ts = None
     stopped_by = None
@@ -821,9 +829,11 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
                              f"({graph.stats.states} states)")
                 break
             qs, acts, goal_period = _follow(graph, allowed, best)
-            if ropts.richer_on_brake and goal_period is None and acts and _hardest_brake(game, acts[0]):
-                richer = _richer_stage(task, options, ropts, route, base, q, ts, h, states[-1], budget, solved,
-                                       failsafe, cost)
+            if ropts.richer_on_brake and richer_left > 0 and goal_period is None and acts and \
+                    _hardest_brake(game, acts[0]):
+                richer, used = _richer_stage(task, options, ropts, route, base, q, ts, h, states[-1], budget,
+                                             solved, failsafe, cost, richer_left)
+                richer_left -= used
                 if richer is not None and richer[-1] < value - 1e-9:
                     game, graph, allowed, terms, fs_count, qs, acts, goal_period, value = richer
                     level = RICHER

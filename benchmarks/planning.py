@@ -292,7 +292,9 @@ def main() -> None:
     ap.add_argument("--only", default=None, help="substring of the scenario names to run")
     ap.add_argument("--no-peer", action="store_true", help="skip commonroad-reactive-planner")
     ap.add_argument("--no-ours", action="store_true", help="skip the receding-horizon planner")
-    ap.add_argument("--validate-timeout", type=float, default=120.0)
+    ap.add_argument("--validate-timeout", type=float, default=900.0,
+                    help="valid_solution time limit for our solutions (s): on a loaded machine the checker needs "
+                         "minutes for DEU_Hhr's 180 s trajectory")
     ap.add_argument("--peer-time-limit", type=float, default=20.0, help="CPU seconds per scenario for the peer")
     ap.add_argument("--peer-validate-timeout", type=float, default=30.0,
                     help="valid_solution time limit for the peer's solutions (s); its run is killed after "

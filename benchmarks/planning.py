@@ -153,7 +153,9 @@ def run_ours(path: Path, timeout: float, time_limit: float = 300.0) -> dict:
            "stages": len(stages), "fallbacks": result.record.get("fallbacks", 0), "pid": task.ego.planning_problem_id,
            "how": "; ".join([n for n in result.notes if "reached the goal" in n or "manoeuvre" in n][:2]
                             + ([f"steering escalated in {k} stage(s)"] if (k := sum(
-                                st["steering_level"] > 0 or st["horizon"] > result.horizon for st in stages)) else []))}
+                                st["steering_level"] == 1 or st["horizon"] > result.horizon for st in stages)) else [])
+                            + ([f"richer action set in {m} braking stage(s)"] if (m := sum(
+                                st["steering_level"] == 2 for st in stages)) else []))}
     traj = result.trajectory
     if traj is None or len(traj) < 2:
         out.update(success=False, reason=f"{result.verdict}: " + ("; ".join(result.notes[-1:]) or "no trajectory"))

@@ -192,7 +192,7 @@ class StageRecord:
     failsafe_terminals: int
     seconds: float
     start: dict  # x, y, orientation, velocity, steering_angle
-    steering_level: int = 0  # the stage's steering rates (0 or an escalation, see RecedingOptions.escalation)
+    steering_level: int = 0  # the stage's action set: 0, 1 (an escalation, RecedingOptions.escalation), 2 (RICHER)
     horizon: int = 0  # periods explored (the stage horizon, longer on escalation); 0 when nothing was explored
 
     def to_dict(self) -> dict:

@@ -304,9 +304,10 @@ class Network:
 
     def successors(self, state: tuple):
         """List of ``(next state, controllable, label, cost change)``; label ``None`` is the delay by one
-        unit.  The edges of a location vector are sorted once into a :class:`_Plan` (its guard-free
-        moves, their targets, controllability and invariants precomputed); the result equals
-        :meth:`successors_reference`, which enumerates the edges afresh for every state."""
+        unit.  The edges of a location vector are sorted once into a :class:`_Plan` (its moves per set
+        of failed guards, their targets, updates, invariants and controllability, and what each may
+        touch); the result equals :meth:`successors_reference`, which enumerates the edges afresh for
+        every state."""
         locs = state[:self.nproc]
         plan = self._plans.get(locs)
         if plan is None:

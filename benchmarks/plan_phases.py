@@ -14,7 +14,7 @@ One command, each figure from fresh processes, printed as one table at the end:
   24 files of `paper/` and `dev/`, or the first N with `--scenarios N`): wall per file, verdict, and the median.
 
 Usage: python benchmarks/plan_phases.py [--demo-name overtake] [--runs 3] [--no-cold] [--variants N] [--scenarios N|all|0]
-                                        [--shared ../shared] [--timeout 300] [-- extra plan options]
+                                        [--shared ../shared] [--timeout 600] [-- extra plan options]
 The load average is printed before and after: on a shared machine wall times are inflated; CPU seconds are
 the steadier figure.  With PYTHONDONTWRITEBYTECODE set, Python would compile the package's sources in every
 run (an installed package has its bytecode cached), so the package is byte-compiled first (compileall).  Targets (quiet 2-core VM): --help/--version <= 0.5 s, warm demo <= 5 s, first run
@@ -114,7 +114,7 @@ def _variant_row(a, cli, tmp: Path) -> tuple[str, str, str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--demo-name", default="overtake")
-    ap.add_argument("--runs", type=int, default=3, help="warm demo runs (the median is reported)")
+    ap.add_argument("--runs", type=int, default=3, help="warm demo runs (the minimum is reported, the median beside it)")
     ap.add_argument("--no-cold", action="store_true", help="skip the empty-cache run")
     ap.add_argument("--scenarios", default="all", help="how many shared scenarios to plan on: all, N or 0")
     ap.add_argument("--variants", type=int, default=0, help="variants of the demo to plan on with its game")

@@ -443,8 +443,8 @@ def critical(scenario: Path, out: Path, planning_problem: Optional[int], count: 
     """Generate critical but avoidable variants of SCENARIO: the nearest vehicles brake or accelerate along
     their paths to leave the ego the least room, while a safe ego plan still exists.
 
-    Exit codes: 0 at least --count variants written, 1 fewer, 3 the search stopped at its budget with fewer,
-    2 bad input.
+    Exit codes: 0 at least --count variants written, 1 fewer, 3 the search stopped (at its budget, its time
+    limit or by an interrupt) with fewer, 2 bad input.
     """
     from .critical import CriticalOptions, RoomGame, run_critical
 

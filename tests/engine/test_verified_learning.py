@@ -1,4 +1,4 @@
-"""Post-verification of learned strategies, the relearning loop, and the ZAM_Ramp acceptance (h 10, 15)."""
+"""Post-verification of learned strategies, the relearning loop, and verified learning on ZAM_Ramp (h 10, 15)."""
 from __future__ import annotations
 
 import numpy as np
@@ -105,7 +105,7 @@ def _ramp_game(start, horizon):
 
 @pytest.mark.skipif(not RAMP.exists(), reason=SHARED_REASON)
 @pytest.mark.parametrize("horizon", [10, 15])
-def test_ramp_acceptance(horizon):
+def test_ramp_verified_learning(horizon):
     """Shielded learning never violates safety in simulation; verified learning reaches a verified
     goal-reaching strategy where the exact solution says the goal can be guaranteed."""
     for start in (lambda task, h: ramp_start(task), experiment2_start):

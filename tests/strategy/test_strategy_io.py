@@ -177,7 +177,7 @@ def test_no_statevars_means_one_regressor():
 
 
 def test_shared_file_fault_named(shared_dir, tmp_path):
-    """The brief's example: a wrong type deep in the traffic-light file."""
+    """A wrong type deep in the shared traffic-light strategy file is named by its JSON path."""
     doc = load_strategy(shared_strategy(shared_dir, "traffic_light"))
     doc = copy.deepcopy(doc)
     doc["regressors"]["(3)"]["regressor"]["0"]["low"]["var"] = "3"

@@ -18,7 +18,7 @@ from typing import Iterable, Optional, Sequence
 
 from ..errors import InputError
 
-ENGINES = ("synthesis",)  # the game engine of both planners (the depth-first engine is gone)
+ENGINES = ("synthesis",)  # the game engine of both planners
 PLANNERS = ("auto", "single", "receding")
 COLLISIONS = ("exact", "circles", "centre-distance")
 OPPONENTS = ("replay", "nondeterministic")

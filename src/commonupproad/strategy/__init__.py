@@ -21,6 +21,7 @@ from .io import (
     save_strategy,
     validate_strategy,
 )
+from .permissive import PermissiveTree
 from .qtree import ObservationDim, QLeaf, QTree
 
 __all__ = [
@@ -37,11 +38,5 @@ __all__ = [
     "validate_strategy",
     "parse_key",
     "format_key",
+    "PermissiveTree",
 ]
-
-try:  # provided by another module when it lands
-    from .permissive import PermissiveTree  # noqa: F401
-except ImportError:
-    pass
-else:
-    __all__.append("PermissiveTree")

@@ -11,8 +11,12 @@ programs need are available here::
     graph = cu.explore(game)                          # the layered game graph
     safe = cu.solve(graph, "A[] safe")                # verdict + permissive strategy
     model = cu.Model(game)                            # UPPAAL queries on the engine
-    report = cu.plan("scenario.xml", "out")           # the whole ``commonupproad plan`` job
+    report = cu.plan("scenario.xml", "out")           # ``commonupproad plan``'s phases and files
     cu.export_uppaal(game, "model.xml", "model.q")    # the game as a UPPAAL 5 model
+
+``cu.plan`` uses its options as given (default: the ``default`` preset in sampled time, ``Limits()``,
+``RecedingOptions()``); the command line's continuous time, 5 M states and 300 s come from
+:func:`commonupproad.planning.plan_options`, ``PLAN_STATE_BUDGET`` and ``PLAN_TIME_LIMIT``.
 
 Everything but the errors is imported on first use, so ``import commonupproad``
 stays fast. Every error the package raises derives from :class:`Error`.

@@ -205,7 +205,8 @@ def test_signals_at_every_phase_of_plan(tmp_path, signum, delay):
         assert proc.returncode in (3, 130, 143), (proc.returncode, err)
         # interrupted outside the engine: one line on stderr; inside it: the engine stops with its
         # statistics and the report's "inconclusive" verdict is printed as on any other stop
-        assert ("interrupted: inconclusive" in err.strip().splitlines()[-1:]
+        last = err.strip().splitlines()[-1:]
+        assert (last and last[0].startswith("interrupted: inconclusive")
                 or "inconclusive: stopped by interrupt" in text), (text, err)
     assert_consistent(out, before)
 

@@ -342,27 +342,7 @@ class Network:
                         internal.append(((pi, e, sel),))
                     else:
                         (sends if e.send else recvs).setdefault(key, []).append((pi, e, sel))
-        moves = list(internal)
-        urgent_sync = False
-        for key, senders in sends.items():
-            ch = self.channels[key[0]]
-            receivers = recvs.get(key, [])
-            if ch.broadcast:
-                for snd in senders:
-                    by_proc: dict[int, list] = {}
-                    for r in receivers:
-                        if r[0] != snd[0]:
-                            by_proc.setdefault(r[0], []).append(r)
-                    groups = [by_proc[k] for k in sorted(by_proc)]
-                    for combo in itertools.product(*groups):
-                        moves.append((snd,) + combo)
-                    urgent_sync |= ch.urgent
-            else:
-                for snd in senders:
-                    for r in receivers:
-                        if r[0] != snd[0]:
-                            moves.append((snd, r))
-                            urgent_sync |= ch.urgent
+        moves, urgent_sync = synchronised_moves(self.channels, internal, sends, recvs)
         out = []
         procs = self.processes
         cost = self.cost
@@ -516,27 +496,7 @@ class _Plan:
                 internal.append(((pi, e, sel),))
             else:
                 (sends if send else recvs).setdefault((channel, 0), []).append((pi, e, sel))
-        moves = list(internal)
-        urgent_sync = False
-        for key, senders in sends.items():
-            ch = net.channels[key[0]]
-            receivers = recvs.get(key, [])
-            if ch.broadcast:
-                for snd in senders:
-                    by_proc: dict[int, list] = {}
-                    for r in receivers:
-                        if r[0] != snd[0]:
-                            by_proc.setdefault(r[0], []).append(r)
-                    groups = [by_proc[k] for k in sorted(by_proc)]
-                    for combo in itertools.product(*groups):
-                        moves.append((snd,) + combo)
-                    urgent_sync |= ch.urgent
-            else:
-                for snd in senders:
-                    for r in receivers:
-                        if r[0] != snd[0]:
-                            moves.append((snd, r))
-                            urgent_sync |= ch.urgent
+        moves, urgent_sync = synchronised_moves(net.channels, internal, sends, recvs)
         procs = net.processes
         locs = self.locs
         out = []
@@ -1224,3 +1184,32 @@ def build_network(source, clock_constants=(), native: bool = True, native_budget
     (None: the default of :func:`~commonupproad.uppaal.evaluate.native.compile_native`; 0: at once);
     False: only the generated Python."""
     return _Builder(source, clock_constants, native, native_budget).build()
+
+
+def synchronised_moves(channels, internal: list, sends: dict, recvs: dict) -> tuple[list, bool]:
+    """The moves of one state: each internal edge alone; each sender of a handshake channel with each receiver
+    of another process; each sender of a broadcast channel with one receiver from every other process that has
+    one (all combinations).  ``sends``/``recvs``: the enabled edges ``(process, edge, select)`` by channel key.
+    Returns (moves, whether a move synchronises on an urgent channel)."""
+    moves = list(internal)
+    urgent_sync = False
+    for key, senders in sends.items():
+        ch = channels[key[0]]
+        receivers = recvs.get(key, [])
+        if ch.broadcast:
+            for snd in senders:
+                by_proc: dict[int, list] = {}
+                for r in receivers:
+                    if r[0] != snd[0]:
+                        by_proc.setdefault(r[0], []).append(r)
+                groups = [by_proc[k] for k in sorted(by_proc)]
+                for combo in itertools.product(*groups):
+                    moves.append((snd,) + combo)
+                urgent_sync |= ch.urgent
+        else:
+            for snd in senders:
+                for r in receivers:
+                    if r[0] != snd[0]:
+                        moves.append((snd, r))
+                        urgent_sync |= ch.urgent
+    return moves, urgent_sync

@@ -371,17 +371,7 @@ class Network:
                         None if cost is None else _probed(ns[cost[0]])))
         if not committed and not urgent and not urgent_sync:
             self._unpack(state)
-            rate = None
-            if cost is not None:
-                rate = 1.0  # a hybrid clock without a rate in its location grows like a clock
-                for pi, li in enumerate(locs):
-                    fn = cost[1].get((pi, li))
-                    if fn is not None:
-                        try:
-                            rate = float(fn())
-                        except EvaluationError as err:
-                            raise VerificationAborted(f"{self.path}: the rate of the cost: {err}") from None
-                        break
+            rate = None if cost is None else cost_rate(self.path, cost, locs)
             self._delay()
             try:
                 if self.invariants_hold(locs):
@@ -606,15 +596,7 @@ class _Plan:
             out.append((nxt, ctrl, move, _probed(ns[cost[0]])))
         if self.delay_ok and not urgent_sync:
             unpack(state)
-            rate = 1.0  # a hybrid clock without a rate in its location grows like a clock
-            for pi, li in enumerate(self.locs):
-                fn = cost[1].get((pi, li))
-                if fn is not None:
-                    try:
-                        rate = float(fn())
-                    except EvaluationError as err:
-                        raise VerificationAborted(f"{net.path}: the rate of the cost: {err}") from None
-                    break
+            rate = cost_rate(net.path, cost, self.locs)
             net._delay()
             try:
                 ok = True
@@ -1213,3 +1195,17 @@ def synchronised_moves(channels, internal: list, sends: dict, recvs: dict) -> tu
                         moves.append((snd, r))
                         urgent_sync |= ch.urgent
     return moves, urgent_sync
+
+
+def cost_rate(path, cost, locs) -> float:
+    """The cost clock's rate in the location vector ``locs``: that of the first process whose location sets one
+    (``cost[1]``: (process, location) -> rate function), else 1 (a hybrid clock without a rate grows like a
+    clock)."""
+    for pi, li in enumerate(locs):
+        fn = cost[1].get((pi, li))
+        if fn is not None:
+            try:
+                return float(fn())
+            except EvaluationError as err:
+                raise VerificationAborted(f"{path}: the rate of the cost: {err}") from None
+    return 1.0

@@ -195,8 +195,8 @@ def test_doubles_ieee_and_builtins(ev):
         ev.eval("fint(1e10)")
     with pytest.raises(EvaluationError, match="random"):
         ev.eval("random(1.0)")
-    with pytest.raises(EvaluationError, match="cannot convert double"):
-        ev.eval("x = 1.5")
+    with pytest.raises(EvaluationError, match="cannot assign double to 'x' of type int"):
+        ev.eval("x = 1.5")  # the checker's type error
 
 
 def test_short_circuit(ev):
@@ -277,15 +277,15 @@ def test_dead_code_is_not_an_error():
 
 def test_compile_time_errors():
     cases = {
-        "const int K = 1; void f() { K = 2; }": "1:29: cannot assign to the constant 'K'",
-        "int a[2] = {1, 2, 3};": "initialiser has 3 elements",
+        "const int K = 1; void f() { K = 2; }": "1:29: assignment to constant 'K'",
+        "int a[2] = {1, 2, 3};": "too many initialisers for 'a'",
         "int[0,3] v = 4;": r"value 4 out of range \[0,3\]",
-        "typedef scalar[3] s_t;": "scalar sets",
-        "int f() { return g(); }": "unknown function 'g'",
+        "typedef scalar[3] s_t; s_t v;": "scalar sets",
+        "int f() { return g(); }": "call of undeclared function 'g'",
         "void f() { break; }": "'break' outside a loop",
         "int v = ;": "syntax error",
         "const int C;": "has no initialiser",
-        "double q = 1.0 % 2;": "needs integer operands",
+        "double q = 1.0 % 2;": "operands of '%' must be integers",
     }
     for text, message in cases.items():
         with pytest.raises(EvaluationError, match=message):

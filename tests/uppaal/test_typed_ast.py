@@ -158,19 +158,15 @@ def test_the_papers_queries_type_in_the_papers_models():
         assert props[0].type.kind == "bool"
 
 
-def test_the_checker_types_the_trees_the_evaluator_parsed_and_never_another_checkers():
+def test_every_check_types_its_own_trees():
     from commonupproad.uppaal.lang.parser import parse_declarations
     text = "const int K = 3; int w[K]; int step(int a) { return a * K + 1; }"
-    evaluated, _ = parse_declarations(text)  # as the evaluator parses a model's declarations
+    first, _ = parse_declarations(text)
     again, _ = parse_declarations(text)
-    assert all(a is b for a, b in zip(evaluated, again))  # parsed once
-    claimed, _ = parse_declarations(text, claim=True)  # the checker takes them over
-    assert all(a is b for a, b in zip(evaluated, claimed))
-    second, _ = parse_declarations(text, claim=True)  # a second checker parses its own
-    assert not any(a is b for a, b in zip(evaluated, second))
-    first = check_model(nta(text, template("P"), "system P;")).model
+    assert first == again and not any(a is b for a, b in zip(first, again))  # fresh trees every time
+    one = check_model(nta(text, template("P"), "system P;")).model
     other = check_model(nta(text, template("P"), "system P;")).model
-    assert not any(a is b for a, b in zip(first.declarations, other.declarations))
+    assert not any(a is b for a, b in zip(one.declarations, other.declarations))
 
 
 def test_a_verifiers_query_typing_types_the_networks_own_declaration_trees(tmp_path):
@@ -178,15 +174,13 @@ def test_a_verifiers_query_typing_types_the_networks_own_declaration_trees(tmp_p
     m = tmp_path / "m.xml"
     m.write_text(nta("int[0,4] n = 1; double d = 0.5; int bump(int a) { return a + 1; }",
                      template("P", trans=edge(guard="n < 4", assignment="n = bump(n)")), "system P;"))
-    from commonupproad.uppaal.lang.parser import parse_declarations
     v = Verifier(m)
-    compiled, _ = parse_declarations(v.net.model.declaration)  # the trees the network's evaluator compiled
-    assert not any(isinstance(e.type, Type) for e in iter_exprs(compiled))
+    compiled = v.net.checked.declarations  # the trees the network's evaluator compiled: the checker's
+    assert compiled and all(isinstance(e.type, Type) for e in iter_exprs(list(compiled)))
     q = read_queries(None, ["E<> n * d >= 1.5", "A[] n <= 4"])
     r = v.run(q)
     assert [x.verdict for x in r] == ["satisfied", "satisfied"]
-    assert all(a is b for a, b in zip(compiled, v.checked.declarations))
-    assert all(isinstance(e.type, Type) for e in iter_exprs(compiled))
+    assert v.checked is v.net.checked  # the queries are typed in the same checked scopes
     prop = q[0].query.formula.body
     assert prop.args[0].type.kind == "double" and prop.args[0].args[0].type.lo == 0  # n * d: int[0,4] * double
 
@@ -243,14 +237,55 @@ def test_the_checkers_types_are_the_evaluators(typing_pair, text):
         assert got == node.type.kind, (text, node.kind, node.op, node.type.kind, got)
 
 
-def test_kept_trees_are_bounded(monkeypatch):
-    from commonupproad.uppaal.lang import parser as P
-    monkeypatch.setattr(P, "_KEEP_CHARS", 100)
-    big = "int b0 = 1; " * 20  # 240 characters: not kept
-    a, _ = P.parse_declarations(big)
-    assert not any(x is y for x, y in zip(a, P.parse_declarations(big)[0]))
-    texts = [f"int k{i} = {i}; int m{i} = {i};" for i in range(8)]  # 8 x 24 characters: the oldest go
-    for t in texts:
-        P.parse_declarations(t)
-    assert sum(len(k[0]) for k in P._PARSED) <= 100
-    assert (texts[-1], frozenset(), False) in P._PARSED and (texts[0], frozenset(), False) not in P._PARSED
+# ------------------------------------------------- the compiler reads the checker's types, never its own
+def test_the_compiler_refuses_a_tree_the_checker_did_not_type():
+    from commonupproad.uppaal.evaluate.compiler import FunctionCompiler, ModuleCompiler, builtin_scope
+    from commonupproad.uppaal.evaluate.expressions import Scope
+    from commonupproad.uppaal.evaluate.runtime import EvaluationError
+    from commonupproad.uppaal.lang.parser import parse_declarations, parse_expression
+    module = ModuleCompiler()
+    decls, _ = parse_declarations("int[0,5] n = 2; double f(int k) { return k * 0.5; }")  # parsed, unchecked
+    with pytest.raises(EvaluationError, match="^1:10: internal error: the declaration of 'n' was not typed"):
+        module.declare(decls, Scope(builtin_scope()))
+    with pytest.raises(EvaluationError, match=r"internal error: a 'binary' expression the checker did not type"):
+        FunctionCompiler(module, None).expr(parse_expression("1 + 2.5"), Scope(builtin_scope()))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_mixed_int_double_arithmetic_compiles_with_the_checkers_types(seed):
+    """int / int truncates, int * double is double: the evaluator's values follow the types the checker wrote
+    on the nodes (random operands, the expected values computed here in plain Python)."""
+    import random
+    from commonupproad.uppaal.evaluate import Evaluator
+    from commonupproad.uppaal.lang.parser import parse_expression
+    rng = random.Random(seed)
+    n, k, d = rng.randint(-50, 50), rng.randint(1, 9), rng.choice([0.25, 1.5, -2.75])
+    ev = Evaluator.from_declarations(f"int n = {n}; int k = {k}; double d = {d};\n"
+                                     "double mixed() { return n / k + n * d; }\n"
+                                     "int whole() { return n / k * k + n % k; }")
+    trunc = int(n / k)  # C division truncates toward zero
+    assert ev.call("mixed") == pytest.approx(trunc + n * d)
+    assert ev.call("whole") == n and isinstance(ev.call("whole"), int)
+    tree = parse_expression("n / k + n * d")
+    ev._typed(tree, "")
+    assert (tree.type.kind, tree.args[0].type.kind, tree.args[1].type.kind) == ("double", "int", "double")
+    assert ev.eval("n / k + n * d") == pytest.approx(trunc + n * d)
+
+
+def test_each_instance_is_typed_with_its_arguments(tmp_path):
+    """A template whose array size and integer range come from its constant parameter: every instance
+    compiles with its own shapes and ranges (storing N into int[0,N] is fine, N + 1 is out of range)."""
+    from commonupproad.uppaal.verify import Verifier, VerificationAborted, build_network, read_queries
+    tm = template("P", params="const int N", decl="int a[N]; int[0,N] k;",
+                  trans=edge(guard="k < N", assignment="k = k + 1, a[k - 1] = k"))
+    net = build_network(nta("", tm, "P1 = P(2); P2 = P(3);\nsystem P1, P2;"))
+    assert (net.var_types["T0_a"].size, net.var_types["T1_a"].size) == (2, 3)
+    assert (net.var_types["T0_k"].hi, net.var_types["T1_k"].hi) == (2, 3)
+    m = tmp_path / "m.xml"
+    m.write_text(nta("", tm, "P1 = P(2); P2 = P(3);\nsystem P1, P2;"))
+    rs = Verifier(m).run(read_queries(None, ["E<> P2.k == 3 && P2.a[2] == 3", "A[] P1.k <= 2"]))
+    assert [r.verdict for r in rs] == ["satisfied", "satisfied"]
+    over = template("P", params="const int N", decl="int[0,N] k;", trans=edge(assignment="k = N + 1"))
+    m.write_text(nta("", over, "P1 = P(2);\nsystem P1;"))
+    with pytest.raises(VerificationAborted, match=r"value 3 out of range \[0,2\]"):
+        Verifier(m).run(read_queries(None, ["E<> P1.k == 0 && false"]))

@@ -1,19 +1,22 @@
 """Compile UPPAAL declarations into a Python namespace: variables as module globals, functions as defs.
 
-Declarations are processed in order (as UPPAAL scopes them): types are resolved with the constants
-declared so far, initialisers run at once, and each function becomes one generated Python function.
+The declarations come typed by the language checker (:mod:`..lang.checker`): every declaration's type
+(``declared``), every type name's (``resolved``) and every expression's (``type``) is the checker's, turned
+into a value type by :func:`~.values.vt_of`; a tree the checker did not type is an internal error.
+Declarations are processed in order (as UPPAAL scopes them): initialisers run at once, and each function
+becomes one generated Python function.
 """
 from __future__ import annotations
 
 from typing import Optional
 
-from ..lang.ast import Expr, FuncDecl, Stmt, TypeSpec, TypedefDecl, VarDecl
-from ..lang.types import BUILTIN_TYPES, _DOUBLE_CONST, _INT_CONST
+from ..lang.ast import Expr, FuncDecl, Stmt, TypedefDecl, VarDecl
+from ..lang.types import INT as CHECKED_INT, _DOUBLE_CONST, _INT_CONST
 from .analysis import (UNROLL, has_continue, ids_passed_by_ref, inlinable_body, is_increment,
                        read_only_parameters, writes)
-from .expressions import LV, R, ExprCompiler, Scope, Sym, copy_code, err, literal, pos_of, returned
+from .expressions import LV, R, ExprCompiler, Scope, Sym, copy_code, declared, err, literal, pos_of, returned
 from .runtime import EvaluationError, runtime_namespace
-from .values import BOOL, DOUBLE, INT, INT32, VOID, VT, check_value, default_value
+from .values import DOUBLE, INT32, VOID, VT, check_value, default_value
 
 
 def builtin_scope() -> Scope:
@@ -22,8 +25,6 @@ def builtin_scope() -> Scope:
         s.names[n] = Sym("const", t=INT32.with_const(), value=v)
     for n, v in _DOUBLE_CONST.items():
         s.names[n] = Sym("const", t=DOUBLE.with_const(), value=v)
-    for n, (lo, hi) in BUILTIN_TYPES.items():
-        s.names[n] = Sym("type", t=VT("int", lo, hi))
     return s
 
 
@@ -62,8 +63,7 @@ class ModuleCompiler:
     def declare(self, decls: list, scope: Scope, prefix: str = "g_") -> None:
         for d in decls:
             if isinstance(d, TypedefDecl):
-                fc = FunctionCompiler(self, None)
-                scope.names[d.name] = Sym("type", t=fc.resolve_type(d.type, d.dims, scope))
+                continue  # the checker resolved the types that name it
             elif isinstance(d, VarDecl):
                 self.declare_var(d, scope, prefix)
             elif isinstance(d, FuncDecl):
@@ -73,7 +73,7 @@ class ModuleCompiler:
 
     def declare_var(self, d: VarDecl, scope: Scope, prefix: str) -> None:
         fc = FunctionCompiler(self, None)
-        t = fc.resolve_type(d.type, d.dims, scope)
+        t = declared(d)
         py = prefix + d.name
         base = t
         while base.kind == "array":
@@ -105,11 +105,10 @@ class ModuleCompiler:
             del self.ns[name]
 
     def declare_func(self, d: FuncDecl, scope: Scope, prefix: str) -> None:
-        fc = FunctionCompiler(self, None)
-        ret = VOID if d.ret.base == "void" else fc.resolve_type(d.ret, [], scope).unconst()
+        ret = VOID if d.ret.base == "void" else declared(d.ret).unconst()
         params = []
         for p in d.params:
-            pt = fc.resolve_type(p.type, p.dims, scope)
+            pt = declared(p)
             if pt.kind in ("chan", "void"):
                 err(p, f"parameters of type {pt.kind} cannot be evaluated")
             params.append((p.name, pt, p.ref))
@@ -143,7 +142,7 @@ class FunctionCompiler(ExprCompiler):
     def folding_namespace(self) -> dict:
         return self.module.ns
 
-    # ------------------------------------------------------------------- types
+    # --------------------------------------------------------------- constants
     def const_int(self, e: Expr, scope: Scope, what: str) -> int:
         saved = self.const_only
         self.const_only = True
@@ -157,58 +156,6 @@ class FunctionCompiler(ExprCompiler):
             return int(r.value)
         sub = FunctionCompiler(self.module, None)
         return int(self.module.run_expr(sub, self.need(r, pos_of(e)), what))
-
-    def resolve_type(self, ts: TypeSpec, dims, scope: Scope) -> VT:
-        if "scalar" == ts.base:
-            err(ts, "scalar sets cannot be evaluated")
-        b = ts.base
-        if b == "int":
-            if ts.range:
-                lo = self.const_int(ts.range[0], scope, "integer range bound")
-                hi = self.const_int(ts.range[1], scope, "integer range bound")
-                if lo > hi:
-                    err(ts, f"empty integer range [{lo},{hi}]")
-                t = VT("int", lo, hi)
-            else:
-                t = INT
-        elif b == "bool":
-            t = BOOL
-        elif b == "double":
-            t = DOUBLE
-        elif b == "clock":
-            t = VT("clock", hybrid="hybrid" in ts.prefixes)
-        elif b == "chan":
-            t = VT("chan")
-        elif b == "void":
-            t = VOID
-        elif b == "struct":
-            fields = []
-            for f in ts.fields:
-                fields.append((f.name, self.resolve_type(f.type, f.dims, scope).unconst()))
-            t = VT("struct", fields=tuple(fields))
-        elif b == "name":
-            s = scope.lookup(ts.name)
-            if ts.name == "string":
-                err(ts, "string values cannot be evaluated")
-            if s is None or s.kind != "type":
-                err(ts, f"unknown type '{ts.name}'")
-            t = s.t
-        else:
-            err(ts, f"type '{b}' cannot be evaluated")
-        for dim in reversed(dims):
-            if dim.type is not None:
-                dt = self.resolve_type(dim.type, [], scope)
-                if dt.kind != "int" or dt.lo != 0:
-                    err(dim, "array dimensions given by a type need an integer range from 0")
-                n = dt.hi + 1
-            else:
-                n = self.const_int(dim.expr, scope, "array size")
-            if n <= 0:
-                err(dim, f"array size {n} must be positive")
-            t = VT("array", elem=t.unconst(), size=n)
-        if "const" in ts.prefixes:
-            t = t.with_const()
-        return t
 
     def init_code(self, e: Expr, t: VT, scope: Scope) -> str:
         """Code of an initialiser (``{...}`` lists for arrays and structs)."""
@@ -308,7 +255,7 @@ class FunctionCompiler(ExprCompiler):
             self.for_stmt(s, scope, ind)
         elif k == "forrange":
             name, ts, line, col = s.extra
-            t = self.resolve_type(ts, [], scope)
+            t = declared(ts)
             if t.kind != "int":
                 err(s, "'for (i : T)' needs a bounded integer type")
             inner = Scope(scope)
@@ -417,11 +364,10 @@ class FunctionCompiler(ExprCompiler):
     def local_decls(self, decls, scope: Scope, ind: int) -> None:
         for d in decls:
             if isinstance(d, TypedefDecl):
-                scope.names[d.name] = Sym("type", t=self.resolve_type(d.type, d.dims, scope))
-                continue
+                continue  # the checker resolved the types that name it
             if not isinstance(d, VarDecl):
                 err(d, "only variables and types can be declared inside a function")
-            t = self.resolve_type(d.type, d.dims, scope)
+            t = declared(d)
             if t.kind in ("chan", "void"):
                 err(d, f"local variables of type {t.kind} cannot be evaluated")
             if d.init is not None:
@@ -449,7 +395,7 @@ class FunctionCompiler(ExprCompiler):
             return
         if e.kind == "assign" or (e.kind in ("prefix", "postfix")):
             op = e.op if e.kind == "assign" else e.op[0] + "="
-            rhs = e.args[1] if e.kind == "assign" else Expr(e.line, e.col, "int", value=1)
+            rhs = e.args[1] if e.kind == "assign" else Expr(e.line, e.col, "int", value=1, type=CHECKED_INT)
             lv = self.lvalue(e.args[0], scope)
             target = self.place(lv, ind)
             value = self.assigned_value(lv, target, op, self.expr(rhs, scope), e)

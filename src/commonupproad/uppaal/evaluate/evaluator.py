@@ -11,12 +11,13 @@ import os
 from typing import Any, Optional
 
 from ..lang.ast import Expr, Instantiation, SystemDecl
-from ..lang.model import ModelXmlError, read_model
-from ..lang.parser import ParseError, parse_declarations, parse_expression, parse_parameters
+from ..lang.checker import Checker
+from ..lang.model import ModelXmlError, Template, read_model
+from ..lang.parser import ParseError, parse_expression, parse_parameters
 from .compiler import FunctionCompiler, ModuleCompiler, builtin_scope
 from .expressions import Scope, Sym
 from .runtime import EvaluationError, copy_value
-from .values import from_python, to_python
+from .values import from_python, to_python, vt_of
 
 
 def _parse_error(e: ParseError, where: str) -> EvaluationError:
@@ -25,31 +26,48 @@ def _parse_error(e: ParseError, where: str) -> EvaluationError:
     return err
 
 
+def _first_error(diags: list, where: str) -> None:
+    """Raise the checker's first error among ``diags`` (prefixed with ``where``), if any."""
+    for d in diags:
+        if d.severity == "error":
+            raise EvaluationError(f"{where}: {d.message}" if where else d.message, d.line, d.column)
+
+
 class Evaluator:
-    """Global (and optionally one template's) declarations compiled into Python, with a valuation."""
+    """Global (and optionally one template's) declarations compiled into Python, with a valuation.
+
+    Every text is typed by the language checker first (its first error is raised, at its line:col) and
+    compiled from the typed trees."""
 
     def __init__(self, declarations: str = "", *, template_declarations: str = "", template_parameters: str = "",
-                 params: Optional[dict] = None, template: str = "", system: str = "", optimise: bool = True):
+                 params: Optional[dict] = None, template: str = "", system: str = "", optimise: bool = True,
+                 checked=None):
+        """``checked``: the global and system declarations are those of this
+        :class:`~..lang.checker.CheckedModel` (typed already; the texts are then not used)."""
         self._args = (declarations, dict(template_declarations=template_declarations, system=system,
                                          optimise=optimise, template_parameters=template_parameters,
-                                         params=params, template=template))
+                                         params=params, template=template, checked=checked))
         self._module = ModuleCompiler(optimise=optimise)
         self._ns = self._module.ns
         self._global = Scope(builtin_scope())
         self._scope = self._global
         self._exprs: dict[str, tuple] = {}
         self._paths: dict = {}
-        try:
-            decls, self._type_names = parse_declarations(declarations)
-        except ParseError as e:
-            raise _parse_error(e, "") from None
+        if checked is not None:
+            self._checker = Checker([], checked.scope, checked.type_names, evaluation=True)
+            decls = list(checked.declarations)
+        else:
+            self._checker = Checker([], evaluation=True)
+            decls = self._check(lambda: self._checker.check_decl_text(declarations, self._checker.global_scope), "")
+        self._cscope = self._checker.global_scope  # the checker's scope of self._scope
         self._module.declare(decls, self._global)
         self._instances: dict = {}
-        if system:
-            try:
-                sdecls, self._type_names = parse_declarations(system, self._type_names, system=True)
-            except ParseError as e:
-                raise _parse_error(e, "system declarations") from None
+        if system or checked is not None:
+            if checked is not None:
+                sdecls = list(checked.system)
+            else:
+                sdecls = self._check(lambda: self._checker.check_decl_text(system, self._cscope, system=True),
+                                     "system declarations")
             for d in sdecls:
                 if isinstance(d, Instantiation):
                     self._instances[d.name] = d
@@ -60,6 +78,22 @@ class Evaluator:
                 raise EvaluationError(f"system declarations: {e.message}", e.line, e.col) from None
         if template:
             self._bind_template(template, template_parameters, template_declarations, params or {})
+
+    @property
+    def _type_names(self) -> set:
+        return self._checker.type_names
+
+    def _check(self, step, where: str):
+        """``step()`` (a checker call) with the checker's first error raised."""
+        diags = self._checker.diags = []
+        out = step()
+        _first_error(diags, where)
+        return out
+
+    def _typed(self, e: Expr, where: str, scope=None) -> Expr:
+        """``e`` typed by the checker in ``scope`` (the checker's scope of the evaluator's by default)."""
+        self._check(lambda: self._checker.expr(e, self._cscope if scope is None else scope), where)
+        return e
 
     # ------------------------------------------------------------ construction
     @classmethod
@@ -123,20 +157,25 @@ class Evaluator:
                 raise _parse_error(e, what) from None
         if not isinstance(value, Expr):
             return from_python(t.unconst(), value, what)
+        if value.type is None:
+            self._typed(value, what, self._checker.global_scope)
         fc = FunctionCompiler(self._module, None, const_only=False)
         code = fc.conv(fc.expr(value, self._global), t.unconst(), value)
         return self._module.run_expr(fc, code, what)
 
     def _bind_template(self, name: str, parameters: str, declarations: str, params: dict) -> None:
         scope = Scope(self._global)
-        fc = FunctionCompiler(self._module, None)
-        plist = self._parameters(name, parameters)
         given = dict(params)
-        for p in plist:
+        diags: list = []
+        self._checker.diags = diags
+
+        def bind(p, ctype):
+            """Bind the parameter ``p`` (typed ``ctype`` by the checker); the value of a constant."""
+            _first_error(diags, f"template {name}")
             if p.name not in given:
                 raise EvaluationError(f"template {name}: no value for the parameter '{p.name}'", p.line, p.col)
             value = given.pop(p.name)
-            t = fc.resolve_type(p.type, p.dims, scope)
+            t = vt_of(ctype, p)
             if p.ref:
                 if isinstance(value, Expr) and value.kind == "id":
                     value = value.value
@@ -149,22 +188,24 @@ class Evaluator:
                                           f"a {'' if t.const else 'non-constant '}global variable of type "
                                           f"{t.describe()}", p.line, p.col)
                 scope.names[p.name] = target
-                continue
+                return None
             py = f"p_{name}_{p.name}"
             self._ns[py] = self._argument(value, t, f"template {name} parameter {p.name}")
+            self._checker.diags = diags
             scope.names[p.name] = Sym("const" if t.const and t.scalar else "gvar", py, t, self._ns[py])
+            return self._ns[py]
+
+        tm = Template(name, parameter=parameters, declaration=declarations)
+        cscope, _, _, decls = self._checker.template_scope(tm, self._checker.type_names, bind)
+        _first_error(diags, f"template {name}")
         if given:
             raise EvaluationError(f"template {name} has no parameter(s) {', '.join(sorted(given))}")
-        try:
-            decls, types = parse_declarations(declarations, self._type_names)
-        except ParseError as e:
-            raise _parse_error(e, f"template {name}") from None
-        self._type_names = types
         try:
             self._module.declare(decls, scope, prefix=f"t_{name}_")
         except EvaluationError as e:
             raise EvaluationError(f"template {name}: {e.message}", e.line, e.col) from None
         self._scope = scope
+        self._cscope = cscope
 
     # --------------------------------------------------------------- valuation
     def _variable(self, path: str, writing: bool):
@@ -293,6 +334,7 @@ class Evaluator:
                 raise _parse_error(err, "") from None
             if e is None:
                 raise EvaluationError("empty expression")
+            self._typed(e, "")
             fc = FunctionCompiler(self._module, None, const_only=False)
             r = fc.expr(e, self._scope)
             code = fc.need(r, f"'{e.line}:{e.col}'")

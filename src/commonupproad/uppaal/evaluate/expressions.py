@@ -12,10 +12,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Optional
 
-from ..lang.ast import Expr
+from ..lang.ast import Expr, TypeSpec
 from .analysis import effects
 from .runtime import BUILTINS, INT32_MAX, INT32_MIN, RANDOM, EvaluationError
-from .values import BOOL, DOUBLE, INT, INT32, VT
+from .values import BOOL, DOUBLE, INT, INT32, VT, vt_of
 
 
 @dataclass
@@ -68,6 +68,16 @@ class Scope:
 
 def err(node, message: str):
     raise EvaluationError(message, getattr(node, "line", 0), getattr(node, "col", 0))
+
+
+def declared(node) -> VT:
+    """The value type of a declaration (``VarDecl``/``TypedefDecl``: its ``declared`` type) or of a type name
+    (``TypeSpec``: its ``resolved`` type), as the checker typed it."""
+    t = node.resolved if isinstance(node, TypeSpec) else node.declared
+    if t is None:
+        err(node, f"internal error: the declaration of '{getattr(node, 'name', '') or 'a type'}' was not "
+                  "typed by the checker")
+    return vt_of(t, node)
 
 
 def pos_of(node) -> str:
@@ -158,6 +168,8 @@ class ExprCompiler:
 
     # ---------------------------------------------------------------- expressions
     def expr(self, e: Expr, scope: Scope) -> R:
+        if e.type is None:
+            err(e, f"internal error: a '{e.kind}' expression the checker did not type")
         k = e.kind
         m = getattr(self, "x_" + k, None)
         if m is None:
@@ -383,7 +395,7 @@ class ExprCompiler:
 
     def x_quant(self, e, scope):
         name, ts, line, col = e.value
-        t = self.resolve_type(ts, [], scope)
+        t = declared(ts)
         if t.kind != "int":
             err(e, f"'{e.op}' needs a bounded integer range")
         inner = Scope(scope)
@@ -397,9 +409,6 @@ class ExprCompiler:
             return R(f"sum({self.need(body, pos_of(e))} for {py} in {rng})", INT32, unchecked=True)
         fn = "all" if e.op == "forall" else "any"
         return R(f"{fn}({self.truth(body, e)} for {py} in {rng})", BOOL)
-
-    def resolve_type(self, ts, dims, scope) -> VT:  # pragma: no cover - provided by the module compiler
-        raise NotImplementedError
 
     # ---------------------------------------------------------------------- calls
     def x_call(self, e, scope):

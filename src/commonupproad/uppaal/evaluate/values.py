@@ -98,6 +98,45 @@ DOUBLE = VT("double")
 VOID = VT("void")
 
 
+def vt_of(t, node=None) -> VT:
+    """The value type of the checker's type ``t`` (a :class:`~..lang.types.Type`): the one place the
+    evaluator's value types (ranges checked on every store, shapes, constness) come from.  ``node`` (the
+    declaration or expression) places the error when ``t`` has no value the evaluator can hold."""
+    from .runtime import EvaluationError
+
+    def fail(message: str):
+        raise EvaluationError(message, getattr(node, "line", 0), getattr(node, "col", 0))
+
+    if t is None:
+        fail("internal error: a declaration or expression the checker did not type")
+    k = t.kind
+    if k == "int":
+        out = VT("int", t.lo, t.hi) if t.lo is not None and t.hi is not None else INT
+    elif k == "bool":
+        out = BOOL
+    elif k == "double":
+        out = DOUBLE
+    elif k == "clock":
+        out = VT("clock", hybrid=t.hybrid)
+    elif k in ("chan", "void"):
+        out = VT(k)
+    elif k == "struct":
+        out = VT("struct", fields=tuple((n, vt_of(ft, node).unconst()) for n, ft in t.fields.items()))
+    elif k == "array":
+        if t.size is None:
+            fail("array size must be a constant")
+        if t.size <= 0:
+            fail(f"array size {t.size} must be positive")
+        out = VT("array", elem=vt_of(t.elem, node).unconst(), size=t.size)
+    elif k == "scalar":
+        fail("scalar sets cannot be evaluated")
+    elif k == "string":
+        fail("string values cannot be evaluated")
+    else:
+        fail(f"type '{k}' cannot be evaluated")
+    return out.with_const() if t.const else out
+
+
 def default_value(t: VT):
     if t.kind == "int":
         return 0 if t.lo <= 0 <= t.hi else t.lo

@@ -2,7 +2,8 @@
 
 One tree for all of them: the parser builds it, the checker (:mod:`.checker`) fills each expression's
 ``type`` once (a :class:`~.types.Type`: int with its range, bool, double, clock, channel, array and struct
-shapes, a function's return type), and the evaluator and the query layers read those types.
+shapes, a function's return type), each declaration's ``declared`` type and each type name's ``resolved``
+type, and the evaluator, the network builder and the query layer read those types.
 """
 
 from __future__ import annotations
@@ -47,6 +48,8 @@ class TypeSpec(Node):
     size: Optional[Expr] = None  # scalar[n]
     fields: list = field(default_factory=list)  # struct fields: list[VarDecl]
     name: str = ""  # for base == 'name'
+    #: the type this names (prefixes applied, no array dimensions), set by the checker
+    resolved: Optional[Type] = field(default=None, compare=False, repr=False)
 
 
 @dataclass
@@ -64,6 +67,8 @@ class VarDecl(Node):
     dims: list = field(default_factory=list)  # list[Dim]
     init: Optional[Expr] = None
     ref: bool = False
+    #: the declared type with its array dimensions, set by the checker
+    declared: Optional[Type] = field(default=None, compare=False, repr=False)
 
 
 @dataclass
@@ -71,6 +76,8 @@ class TypedefDecl(Node):
     type: TypeSpec
     name: str
     dims: list = field(default_factory=list)
+    #: the defined type with its array dimensions, set by the checker
+    declared: Optional[Type] = field(default=None, compare=False, repr=False)
 
 
 @dataclass
@@ -113,7 +120,7 @@ def iter_exprs(node) -> Iterator[Expr]:
             yield n
         if isinstance(n, (list, tuple)):
             stack.extend(reversed(n))
-        elif is_dataclass(n) and not isinstance(n, type):
+        elif is_dataclass(n) and not isinstance(n, (type, Type)):
             if isinstance(n, Expr):
                 stack.extend(reversed(n.args))
                 if isinstance(n.value, tuple):  # a quantifier's bound variable: (name, TypeSpec, line, col)

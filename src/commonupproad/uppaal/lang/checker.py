@@ -8,7 +8,7 @@ from typing import Optional
 
 from ...errors import InputError
 from . import parser as P
-from .ast import Expr, FuncDecl, Instantiation, Stmt, SystemDecl, TypeSpec, TypedefDecl, VarDecl, iter_exprs
+from .ast import Dim, Expr, FuncDecl, Instantiation, Stmt, SystemDecl, TypeSpec, TypedefDecl, VarDecl, iter_exprs
 from .model import Model, ModelXmlError, Template, read_model
 from .types import (BOOL, DOUBLE, ERROR, INT, INTLIKE, NUMERIC, RATE, STRING, VOID, Scope,
                     Symbol, Type, assignable, builtin_scope, describe, same_type)
@@ -64,6 +64,7 @@ class CheckedModel:
     system: tuple  # the system declaration: variables, instantiations and the system line
     processes: tuple  # (process name, template name) for each name a query may use
     scope: Scope = field(repr=False)  # the global scope
+    type_names: frozenset = frozenset()  # the type names the global declarations define
 
     def template(self, name: str) -> Optional[CheckedTemplate]:
         return next((t for t in self.templates if t.name == name), None)
@@ -116,13 +117,13 @@ def check_model(source) -> CheckResult:
         return res
     res.model = Checker(res.diagnostics).check(model)
     if model.source is not None:
-        res.diagnostics[:] = [_locate(d, model) for d in res.diagnostics]
+        res.diagnostics[:] = [locate_diagnostic(d, model) for d in res.diagnostics]
     return res
 
 
 def query_scope(model: Model) -> CheckedModel:
-    """``model`` (as read) checked and typed: the scopes its queries are typed in.  Its declarations are
-    the trees the evaluator parsed (see :func:`~.parser.parse_declarations`), typed here."""
+    """``model`` (as read) checked and typed: the scopes its queries are typed in (a network built from the
+    model keeps those it was compiled from, :attr:`~..verify.network.Network.checked`)."""
     return Checker([]).check(model)
 
 
@@ -144,8 +145,40 @@ def check_property(model: CheckedModel, e: Expr) -> list:
     return diags
 
 
-def _locate(d: Diagnostic, model) -> Diagnostic:
-    """``d`` with its absolute position in the XML file, from the place it names."""
+def types_name_locals(template: CheckedTemplate, scope: Scope) -> bool:
+    """Whether a type written in ``template`` (an integer range, an array or scalar size) names something not
+    declared in ``scope`` (the global scope): a parameter or a local constant, whose value an instance
+    gives.  If not, every instance has the types the template was checked with."""
+    stack = [list(template.parameters), list(template.declarations), [lb[2] for lb in template.labels]]
+    while stack:
+        n = stack.pop()
+        if isinstance(n, (list, tuple)):
+            stack.extend(n)
+        elif isinstance(n, (TypeSpec, Dim)):
+            sizes = [n.expr] if isinstance(n, Dim) else [*(n.range or ()), n.size]
+            for e in iter_exprs([x for x in sizes if x is not None]):
+                if e.kind == "id" and scope.lookup(e.value) is None:
+                    return True
+            stack.extend(getattr(n, f.name) for f in dataclasses.fields(n) if f.name not in ("range", "size", "expr"))
+        elif isinstance(n, (Expr, Stmt, VarDecl, TypedefDecl, FuncDecl)):
+            stack.extend(getattr(n, f.name) for f in dataclasses.fields(n))
+    return False
+
+
+def check_instance(model: CheckedModel, template: Template, value_of=None,
+                   evaluation: bool = False) -> tuple[CheckedTemplate, list]:
+    """``template`` typed for one instance in the global scope of the checked ``model``: fresh trees of its
+    parameters, declarations and labels, the constant parameters given their values by ``value_of``
+    (see :meth:`Checker.template_scope`), so that the types depending on them have their ranges and
+    sizes.  Returns (the typed template, its diagnostics)."""
+    diags: list = []
+    checker = Checker(diags, model.scope, model.type_names, evaluation)
+    _, ct = checker.check_template(template, set(model.type_names), value_of)
+    return ct, diags
+
+
+def locate_diagnostic(d: Diagnostic, model) -> Diagnostic:
+    """``d`` with its absolute position in the XML file (``model``: as read), from the place it names."""
     origin, line = _place_origin(d.where, model)
     if origin is not None and d.line:
         fl, fc = model.source.position(origin, d.line, d.column or 1)
@@ -212,13 +245,19 @@ def _show(e: Expr) -> str:
 
 
 class Checker:
-    def __init__(self, diags: list):
+    """``scope``/``type_names``: go on in the global scope (and with the type names) of a model checked
+    before (see :func:`check_instance`); by default a fresh global scope.  ``evaluation``: type the trees
+    for the evaluator, which accepts ``min`` and ``max`` of two numbers (its extension; not among UPPAAL's
+    documented built-ins) and checks constant array indices when (and only if) they are evaluated."""
+
+    def __init__(self, diags: list, scope: Optional[Scope] = None, type_names=(), evaluation: bool = False):
         self.diags = diags
+        self.evaluation = evaluation
         self.where = ""
         self.allow_deriv = False
         self.ret_type: Optional[Type] = None
-        self.global_scope = Scope(builtin_scope(), "global")
-        self.type_names: set = set()
+        self.global_scope = scope if scope is not None else Scope(builtin_scope(), "global")
+        self.type_names: set = set(type_names)
 
     # -- reporting ------------------------------------------------------------------
     def error(self, node, message: str) -> None:
@@ -254,13 +293,13 @@ class Checker:
         self.where = "system declaration"
         system, processes = self.check_system(m.system, templates)
         return CheckedModel(tuple(declarations), tuple(checked), tuple(system), tuple(processes),
-                            self.global_scope)
+                            self.global_scope, frozenset(global_types))
 
     def check_decl_text(self, text: str, scope: Scope, system: bool = False) -> list:
         """The declarations of ``text``, declared into ``scope`` (instantiations and system lines are only
         returned)."""
         try:
-            decls, names = P.parse_declarations(text, self.type_names, system=system, claim=True)
+            decls, names = P.parse_declarations(text, self.type_names, system=system)
         except P.ParseError as e:
             self.syntax(e)
             return []
@@ -274,8 +313,8 @@ class Checker:
     def declare(self, d, scope: Scope, is_param: bool = False) -> None:
         if isinstance(d, TypedefDecl):
             t = self.apply_dims(self.resolve_type(d.type, scope), d.dims, scope)
-            self.add_symbol(scope, Symbol(d.name, "type", t.with_(name=d.name) if not t.name else t,
-                                          line=d.line, col=d.col), d)
+            d.declared = t.with_(name=d.name) if not t.name else t
+            self.add_symbol(scope, Symbol(d.name, "type", d.declared, line=d.line, col=d.col), d)
         elif isinstance(d, FuncDecl):
             self.declare_function(d, scope)
         elif isinstance(d, VarDecl):
@@ -293,6 +332,7 @@ class Checker:
         if t.kind == "void":
             self.error(d, f"variable '{d.name}' declared void")
             t = ERROR
+        d.declared = t
         sym = Symbol(d.name, "var", t, line=d.line, col=d.col)
         if d.init is not None:
             if t.kind == "chan" or (t.kind == "array" and self.leaf(t).kind == "chan"):
@@ -329,6 +369,11 @@ class Checker:
             self.ret_type = saved
 
     def resolve_type(self, ts: TypeSpec, scope: Scope) -> Type:
+        """The type ``ts`` names, stored as ``ts.resolved``."""
+        t = ts.resolved = self._resolve_type(ts, scope)
+        return t
+
+    def _resolve_type(self, ts: TypeSpec, scope: Scope) -> Type:
         pre = set(ts.prefixes)
         if ts.base == "name":
             sym = scope.lookup(ts.name)
@@ -583,7 +628,7 @@ class Checker:
             if bt.kind != "array":
                 self.error(e, f"'{_show(e.args[0])}' of type {describe(bt)} is not an array")
                 return ERROR, lv
-            v = self.const_value(e.args[1], scope)
+            v = None if self.evaluation else self.const_value(e.args[1], scope)
             if isinstance(v, int) and bt.size is not None and not (0 <= v < bt.size):
                 self.error(e.args[1], f"index {v} out of bounds for array of size {bt.size}")
             el = bt.elem
@@ -764,6 +809,12 @@ class Checker:
         name = e.value
         sym = scope.lookup(name)
         args = e.args
+        if sym is None and self.evaluation and name in ("min", "max") and len(args) == 2:
+            kinds = [self.expr(a, scope).kind for a in args]
+            if all(k in ("int", "bool", "double", "clock") for k in kinds):
+                return INT if all(k in INTLIKE for k in kinds) else DOUBLE
+            self.error(e, f"arguments of '{name}' must be numbers")
+            return ERROR
         if sym is None:
             self.error(e, f"call of undeclared function '{name}'")
             for a in args:
@@ -817,7 +868,11 @@ class Checker:
                               f"needs {describe(pt)}")
 
     # -- templates ------------------------------------------------------------------------------
-    def check_template(self, t: Template, global_types: set) -> tuple[list, CheckedTemplate]:
+    def template_scope(self, t: Template, global_types: set, value_of=None) -> tuple:
+        """(scope, [(name, Type, ref)], parameter trees, declaration trees) of template ``t``: its parameters
+        and local declarations, typed.  ``value_of(parameter VarDecl, its Type)``, called as each parameter
+        is declared, binds it to an instance's argument and gives the value of a constant value parameter
+        (the types that depend on it get their ranges and sizes), or None."""
         tname = t.name or "?"
         self.type_names = set(global_types)
         scope = Scope(self.global_scope, tname)
@@ -831,8 +886,17 @@ class Checker:
         for p in pdecls:
             sym = self.declare_var(p, scope, is_param=True)
             params.append((p.name, sym.type, p.ref))
+            if value_of is not None:
+                value = value_of(p, sym.type)
+                if sym.type.const and not p.ref and sym.type.kind in ("int", "bool", "double"):
+                    sym.value = value
         self.where = f"template {tname}, declaration"
         declarations = self.check_decl_text(t.declaration, scope)
+        return scope, params, pdecls, declarations
+
+    def check_template(self, t: Template, global_types: set, value_of=None) -> tuple[list, CheckedTemplate]:
+        tname = t.name or "?"
+        scope, params, pdecls, declarations = self.template_scope(t, global_types, value_of)
         labels = []
 
         self.where = f"template {tname}"

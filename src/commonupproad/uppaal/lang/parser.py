@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import collections
-
 from ...errors import Error
 from .ast import (Dim, Node, Expr, FuncDecl, Instantiation, Stmt, SystemDecl, TypeSpec,
                   TypedefDecl, VarDecl)
@@ -567,34 +565,13 @@ def _check_depth(tree, p: "Parser"):
     return tree
 
 
-def parse_declarations(text: str, type_names=(), system: bool = False, claim: bool = False):
-    """Parse declarations; returns (decls, type_names_after).
-
-    Parsing is done once for the checker and the evaluator of a model: the trees of a text the evaluator
-    (any caller without ``claim``) parsed are kept, and the checker (``claim=True``) takes them over,
-    writing each expression's type into the trees the evaluator compiles.  A claimed tree is handed out
-    once; a checker never gets a tree another checker typed.  The list and the set are the caller's own.
-    """
-    key = (text, frozenset(type_names), system)
-    kept = _PARSED.pop(key, None) if claim else _PARSED.get(key)
-    if kept is None:
-        p = Parser(text, type_names)
-        decls = p.parse_declarations(system)
-        _check_depth(decls, p)
-        kept = (tuple(decls), frozenset(p.type_names))
-        if not claim and len(text) <= _KEEP_CHARS:
-            _PARSED[key] = kept
-            while len(_PARSED) > _KEEP or sum(len(k[0]) for k in _PARSED) > _KEEP_CHARS:
-                _PARSED.popitem(last=False)
-    elif not claim:
-        _PARSED.move_to_end(key)
-    return list(kept[0]), set(kept[1])
-
-
-#: the declaration trees the evaluator parsed, by (text, type names, system), until the checker claims them
-_PARSED: "collections.OrderedDict" = collections.OrderedDict()
-_KEEP = 32  # texts, and at most this many characters of them (a paper model's trees: about 3 MB)
-_KEEP_CHARS = 4_000_000
+def parse_declarations(text: str, type_names=(), system: bool = False):
+    """Parse declarations; returns (decls, type_names_after).  Every call gives fresh, untyped trees: the
+    checker parses a model's texts once and types those trees, which the evaluator compiles."""
+    p = Parser(text, type_names)
+    decls = p.parse_declarations(system)
+    _check_depth(decls, p)
+    return decls, set(p.type_names)
 
 
 def parse_expression(text: str, type_names=()) -> Expr | None:

@@ -1,8 +1,11 @@
 """A network of UPPAAL timed automata over integer time: processes, edges and the successor relation.
 
-The global, system-section and template declarations are compiled once by
-:mod:`commonupproad.uppaal.evaluate` into one Python namespace (one prefix per process), so every
-guard, update and invariant runs as generated Python with UPPAAL's int ranges and C semantics.
+The model is checked once by :mod:`commonupproad.uppaal.lang` (its first error refuses it); the typed
+trees -- global and system declarations, and per process its template's declarations and labels, typed
+again for the instance when a type in the template depends on the instance's arguments -- are compiled by
+:mod:`commonupproad.uppaal.evaluate` into one Python namespace (one prefix per process), so every guard,
+update and invariant runs as generated Python with UPPAAL's int ranges and C semantics.  Which labels
+constrain clocks is read from the checker's types.
 
 A state is one flat tuple: the location index of every process, then every non-constant variable
 leaf in declaration order (ints, bools, doubles; clocks as ints).  ``hybrid clock`` leaves are not
@@ -23,14 +26,16 @@ import re
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
-from ..lang.ast import Expr, FuncDecl, Instantiation, Stmt, SystemDecl, TypeSpec, VarDecl
+from ..lang.ast import Expr, FuncDecl, Stmt, SystemDecl, TypeSpec, VarDecl
+from ..lang.checker import Checker, CheckedModel, check_instance, locate_diagnostic, types_name_locals
 from ..lang.model import ModelXmlError, read_model
-from ..lang.parser import ParseError, parse_declarations, parse_expression, parse_select, parse_sync
+from ..lang.types import BOOL as CHECKED_BOOL, DOUBLE as CHECKED_DOUBLE, INT as CHECKED_INT, VOID as CHECKED_VOID
+from ..lang.types import Type
 from ..evaluate.compiler import FunctionCompiler
 from ..evaluate.evaluator import Evaluator
-from ..evaluate.expressions import Scope, Sym
+from ..evaluate.expressions import Scope, Sym, declared
 from ..evaluate.runtime import EvaluationError
-from ..evaluate.values import VT
+from ..evaluate.values import VT, vt_of
 from ...errors import InputError
 
 CMP = ("<", "<=", ">", ">=", "==", "!=")
@@ -131,6 +136,7 @@ class Network:
         self.kernels = None  # evaluate.native.NativeFunctions, or None
         self.native: list = []  # python names of the functions that may run as kernels
         self.memoised: list = []
+        self.checked: Optional[CheckedModel] = None  # the model's trees as the checker typed them
         self.cost = None  # (python name of a hybrid clock, rate functions per (process, location)) or None
         self._plans: dict = {}  # location vector -> _Plan (False: the reference enumeration)
         self._var_fns: dict = {}  # state variable -> (load it from a state, read its leaves, first slot, end)
@@ -654,6 +660,10 @@ def _clk(v: float) -> int:
 
 
 # ======================================================================= building
+#: the return types of the functions a label compiles to
+_LABEL_TYPES = {"bool": CHECKED_BOOL, "void": CHECKED_VOID, "double": CHECKED_DOUBLE, "int": CHECKED_INT}
+
+
 class _Builder:
     def __init__(self, source, extra_clock_constants=(), native: bool = True, native_budget=None):
         self.native = native
@@ -687,21 +697,24 @@ class _Builder:
     # -------------------------------------------------------------------------------
     def build(self) -> Network:
         m = self.model
+        diags: list = []
+        self.checked = Checker(diags, evaluation=True).check(m)  # every tree typed, once
+        self._refuse_errors(diags)
         try:
-            ev = Evaluator(m.declaration, system=m.system)
+            ev = Evaluator(checked=self.checked)
         except EvaluationError as e:
             self.refuse(e.message, m.declaration_origin, e.line, e.col)
         net = self.net
         net.evaluator = ev
+        net.checked = self.checked
         net.ns = ev._ns
         net.ns["_clk"] = _clk
         net.ns["_HNAN"] = math.nan
         net.global_scope = ev._global
         self.module = ev._module
-        self.type_names = ev._type_names
         self.chan_flags: dict[str, tuple] = {}
-        self._scan_channels(m.declaration, "g_", ())
-        self._scan_channels(m.system, "g_", (), system=True)
+        self._channel_flags(self.checked.declarations, "g_")
+        self._channel_flags(self.checked.system, "g_")
         variables = []
         self._collect_vars(ev._global, "", variables)
         system = self._system_line()
@@ -755,25 +768,33 @@ class _Builder:
             raise VerificationAborted(f"{self.path}: the initial state: {e}") from None
         return net
 
+    def _refuse_errors(self, diags: list) -> None:
+        """Refuse the model with the checker's first error (its XML position), if it has one."""
+        d = next((d for d in diags if d.severity == "error"), None)
+        if d is None:
+            return
+        if self.model.source is not None:
+            d = locate_diagnostic(d, self.model)
+        if d.file_line:
+            raise UnsupportedModel(f"{self.path}:{d.file_line}:{d.file_column or 1}: {d.where}: {d.message}")
+        pos = f":{d.line}:{d.column}" if d.line else ""
+        raise UnsupportedModel(f"{self.path}: {d.where}{pos}: {d.message}")
+
     def _system_line(self) -> list:
-        m = self.model
-        try:
-            decls, _ = parse_declarations(m.system, self.type_names, system=True)
-        except ParseError as e:
-            self.refuse(f"syntax error: {e.message}", m.system_origin, e.line, e.col)
-        sys_decls = [d for d in decls if isinstance(d, SystemDecl)]
+        sys_decls = [d for d in self.checked.system if isinstance(d, SystemDecl)]
         if not sys_decls:
-            self.refuse("the system declarations have no 'system' line", m.system_origin, 1, 1)
+            self.refuse("the system declarations have no 'system' line", self.model.system_origin, 1, 1)
         return list(sys_decls[-1].names)
 
-    def _scan_channels(self, text: str, prefix: str, type_names, system: bool = False) -> None:
-        try:
-            decls, _ = parse_declarations(text, self.type_names if not type_names else type_names, system=system)
-        except ParseError:
-            return
+    def _channel_flags(self, decls, prefix: str) -> None:
+        """(broadcast, urgent) of every channel (or channel array) the typed ``decls`` declare."""
         for d in decls:
-            if isinstance(d, VarDecl) and d.type.base == "chan":
-                self.chan_flags[prefix + d.name] = ("broadcast" in d.type.prefixes, "urgent" in d.type.prefixes)
+            if isinstance(d, VarDecl) and d.declared is not None:
+                t = d.declared
+                while t.kind == "array":
+                    t = t.elem
+                if t.kind == "chan":
+                    self.chan_flags[prefix + d.name] = (t.broadcast, t.urgent)
 
     def _collect_vars(self, scope: Scope, owner: str, out: list, own=None) -> None:
         for name, s in scope.names.items():
@@ -792,29 +813,31 @@ class _Builder:
 
     # ----------------------------------------------------------------- processes
     def _process(self, k: int, name: str, tm, args: list, variables: list) -> Process:
+        """Process ``k``: an instance of template ``tm``, its parameters bound to ``args``; the checker types
+        the template's trees for this instance (its constant parameters fix the ranges and sizes that
+        depend on them) and they are compiled as typed."""
         ev = self.net.evaluator
         scope = Scope(ev._global)
-        fc = FunctionCompiler(self.module, None)
-        where_p = (tm.parameter_origin,)
-        try:
-            plist = ev._parameters(tm.name, tm.parameter)
-        except EvaluationError as e:
-            self.refuse(e.message, tm.parameter_origin, e.line, e.col)
-        if len(plist) != len(args):
-            self.refuse(f"process '{name}': {len(args)} argument(s) for {len(plist)} parameter(s) of "
+        generic = self.checked.template(tm.name)
+        nparams = len(generic.parameters) if generic is not None else 0
+        if nparams != len(args):
+            self.refuse(f"process '{name}': {len(args)} argument(s) for {nparams} parameter(s) of "
                         f"{tm.name}", self.model.system_origin, 0, 0)
-        for p, a in zip(plist, args):
+        given = iter(args)
+
+        def bind(p, ctype):
+            a = next(given)
             try:
-                t = fc.resolve_type(p.type, p.dims, scope)
+                t = vt_of(ctype, p)
             except EvaluationError as e:
-                self.refuse(e.message, *where_p, e.line, e.col)
+                self.refuse(e.message, tm.parameter_origin, e.line, e.col)
             if p.ref:
                 target = ev._global.lookup(a.value) if isinstance(a, Expr) and a.kind == "id" else None
                 if target is None or target.kind not in ("gvar", "const", "chan"):
                     self.refuse(f"process '{name}': reference parameter '{p.name}' needs the name of a global "
                                 "variable or channel", self.model.system_origin, a.line, a.col)
                 scope.names[p.name] = target
-                continue
+                return None
             if t.kind == "chan":
                 self.refuse(f"process '{name}': channel parameter '{p.name}' must be a reference (&)",
                             tm.parameter_origin, p.line, p.col)
@@ -823,21 +846,23 @@ class _Builder:
                 self.net.ns[py] = ev._argument(a, t, f"process {name} parameter {p.name}")
             except EvaluationError as e:
                 self.refuse(e.message, self.model.system_origin, e.line, e.col)
-            sym = Sym("const" if t.const and t.scalar else "gvar", py, t, self.net.ns[py])
-            scope.names[p.name] = sym
+            scope.names[p.name] = Sym("const" if t.const and t.scalar else "gvar", py, t, self.net.ns[py])
+            return self.net.ns[py]
+
+        if generic is not None and not types_name_locals(generic, self.checked.scope):
+            typed = generic  # no type depends on this instance's arguments: the trees checked once
+            for p in generic.parameters:
+                bind(p, p.declared)
+        else:
+            typed, diags = check_instance(self.checked, tm, bind, evaluation=True)
+            self._refuse_errors(diags)
+        self._channel_flags(typed.declarations, f"T{k}_")
         try:
-            decls, types = parse_declarations(tm.declaration, self.type_names)
-        except ParseError as e:
-            self.refuse(f"syntax error: {e.message}", tm.declaration_origin, e.line, e.col)
-        self.type_names_local = types
-        for d in decls:
-            if isinstance(d, VarDecl) and d.type.base == "chan":
-                self.chan_flags[f"T{k}_" + d.name] = ("broadcast" in d.type.prefixes, "urgent" in d.type.prefixes)
-        try:
-            self.module.declare(decls, scope, prefix=f"T{k}_")
+            self.module.declare(list(typed.declarations), scope, prefix=f"T{k}_")
         except EvaluationError as e:
             self.refuse(f"template {tm.name}: {e.message}", tm.declaration_origin, e.line, e.col)
         self._collect_vars(scope, f"{name}.", variables, own=(f"P{k}_", f"T{k}_"))
+        labels = {(eid, kind): tree for eid, kind, tree in typed.labels}
         proc = Process(name, tm.name, [], 0, [], scope)
         self._proc_name = name
         ids = {}
@@ -853,7 +878,7 @@ class _Builder:
         for i, loc in enumerate(tm.locations):
             for lb in loc.labels:
                 if lb.kind == "invariant" and lb.text.strip():
-                    proc.locations[i].invariant = self._invariant(k, tm, lb, scope)
+                    proc.locations[i].invariant = self._invariant(k, tm, lb, labels[(loc.id, "invariant")], scope)
                     proc.locations[i].rates = dict(self._rates)
                 elif lb.kind not in ("comments", "exponentialrate", "invariant", ""):
                     self.refuse(f"location label '{lb.kind}' is not supported", lb.origin, 1, 1,
@@ -863,28 +888,28 @@ class _Builder:
             if tr.source not in ids or tr.target not in ids:
                 self.refuse(f"template {tm.name}: transition {tr.id} does not connect two locations",
                             xml_line=tr.xml_line)
-            e = self._edge(k, tm, tr, j, ids[tr.source], ids[tr.target], scope)
+            e = self._edge(k, tm, tr, labels, ids[tr.source], ids[tr.target], scope)
             proc.edges[e.source].append(e)
         return proc
 
     # ----------------------------------------------------------------- labels
-    def _parse(self, lb, what: str, text: Optional[str] = None):
-        try:
-            return parse_expression(lb.text if text is None else text, self.type_names_local)
-        except ParseError as e:
-            self.refuse(f"{what}: syntax error: {e.message}", lb.origin, e.line, e.col, xml_line=lb.xml_line)
-
     def _sel_scope(self, scope: Scope, selects: list) -> Scope:
         s = Scope(scope)
-        for name, _, _ in selects:
-            s.names[name] = Sym("local", f"l_{name}", VT("int", -(2 ** 31), 2 ** 31 - 1))
+        for name, lo, hi in selects:
+            s.names[name] = Sym("local", f"l_{name}", VT("int", lo, hi, const=True))
         return s
 
     def _function(self, body: Stmt, ret: str, selects: list, scope: Scope, k: int, lb, what: str):
         self.module.counter += 1
         fname = f"_lbl{self.module.counter}"
-        params = [VarDecl(0, 0, TypeSpec(0, 0, "int", ("const",)), n) for n, _, _ in selects]
-        d = FuncDecl(body.line, body.col, TypeSpec(0, 0, ret), fname, params, body)
+        params = []
+        for n, lo, hi in selects:  # the select variables, typed as the checker typed them
+            p = VarDecl(0, 0, TypeSpec(0, 0, "int", ("const",)), n)
+            p.declared = Type("int", lo, hi, const=True)
+            params.append(p)
+        rt = TypeSpec(0, 0, ret)
+        rt.resolved = _LABEL_TYPES[ret]
+        d = FuncDecl(body.line, body.col, rt, fname, params, body)
         try:
             self.module.declare_func(d, scope, prefix=f"T{k}_")
         except EvaluationError as e:
@@ -893,35 +918,22 @@ class _Builder:
         fn.label_sym = scope.names[fname]  # its declaration: which state variables it may touch
         return fn
 
-    def _kind(self, e: Expr, scope: Scope) -> Optional[str]:
-        """'clock' / 'hybrid' when ``e`` names a clock (variable, field, array element), else None."""
-        t = self._lv_type(e, scope)
-        if t is not None and t.kind == "clock":
+    @staticmethod
+    def _kind(e: Expr) -> Optional[str]:
+        """'clock' / 'hybrid' when ``e`` names a clock (variable, field, array element: the checker's type),
+        else None."""
+        t = e.type
+        if e.kind in ("id", "member", "index") and t is not None and t.kind == "clock":
             return "hybrid" if t.hybrid else "clock"
         return None
 
-    def _lv_type(self, e: Expr, scope: Scope) -> Optional[VT]:
-        if e.kind == "id":
-            s = scope.lookup(e.value)
-            return s.t if s is not None and s.kind in ("gvar", "local", "const") else None
-        if e.kind == "member":
-            t = self._lv_type(e.args[0], scope)
-            if t is None or t.kind != "struct":
-                return None
-            i = t.field_index(e.value)
-            return t.fields[i][1] if i >= 0 else None
-        if e.kind == "index":
-            t = self._lv_type(e.args[0], scope)
-            return t.elem if t is not None and t.kind == "array" else None
-        return None
-
-    def _contains_clock(self, e, scope) -> Optional[Expr]:
+    def _contains_clock(self, e) -> Optional[Expr]:
         if not isinstance(e, Expr):
             return None
-        if self._kind(e, scope):
+        if self._kind(e):
             return e
         for a in e.args:
-            r = self._contains_clock(a, scope)
+            r = self._contains_clock(a)
             if r is not None:
                 return r
         return None
@@ -932,7 +944,7 @@ class _Builder:
             return
         if e.kind == "binary" and e.op in CMP:
             a, b = e.args
-            ka, kb = self._kind(a, scope), self._kind(b, scope)
+            ka, kb = self._kind(a), self._kind(b)
             if ka or kb:
                 if "hybrid" in (ka, kb):
                     self.refuse(f"{what}: a constraint on a hybrid clock cannot be verified symbolically "
@@ -945,18 +957,16 @@ class _Builder:
                                 "is exact only for closed constraints (<=, >=, ==)", lb.origin, e.line, e.col,
                                 lb.xml_line)
                 other = b if ka else a
-                c = self._contains_clock(other, scope)
+                c = self._contains_clock(other)
                 if c is not None:
                     self.refuse(f"{what}: clock in a clock bound", lb.origin, c.line, c.col, lb.xml_line)
                 self.constants.append(self._bound(other, scope, lb, what))
                 return
-        if e.kind in ("id", "member", "index") and self._kind(e, scope):
-            kind = self._kind(e, scope)
-            if kind == "clock":
-                self.refuse(f"{what}: a clock outside a simple constraint 'x ~ c' cannot be digitised",
-                            lb.origin, e.line, e.col, lb.xml_line)
+        if self._kind(e) == "clock":
+            self.refuse(f"{what}: a clock outside a simple constraint 'x ~ c' cannot be digitised",
+                        lb.origin, e.line, e.col, lb.xml_line)
         if e.kind == "binary" and e.op in ("||", "imply") or e.kind == "unary" and e.op in ("!", "not"):
-            c = self._contains_clock(e, scope)
+            c = self._contains_clock(e)
             if c is not None:
                 self.refuse(f"{what}: clock constraints under '{e.op}' are not supported", lb.origin,
                             e.line, e.col, lb.xml_line)
@@ -1001,14 +1011,14 @@ class _Builder:
         rhs, scope, k, lb = entry
         return self._function(Stmt(rhs.line, rhs.col, "return", rhs), "double", [], scope, k, lb, "clock rate")
 
-    def _invariant(self, k: int, tm, lb, scope: Scope):
+    def _invariant(self, k: int, tm, lb, e: Expr, scope: Scope):
+        """The invariant ``e`` (typed) of a location of process ``k``: its clock rates kept apart."""
         self._rates = {}
-        e = self._parse(lb, f"template {tm.name} invariant")
         keep = []
         for c in _conjuncts(e):
             d = _deriv_of(c)
             if d is not None:
-                kind = self._kind(d, scope)
+                kind = self._kind(d)
                 if kind == "hybrid":
                     key = self._hybrid_key(d, scope, k)
                     if key is not None:
@@ -1023,10 +1033,11 @@ class _Builder:
             return None
         body = keep[0]
         for c in keep[1:]:
-            body = Expr(body.line, body.col, "binary", "&&", [body, c])
+            body = Expr(body.line, body.col, "binary", "&&", [body, c], type=CHECKED_BOOL)
         return self._function(Stmt(body.line, body.col, "return", body), "bool", [], scope, k, lb, "invariant")
 
-    def _edge(self, k: int, tm, tr, j: int, src: int, dst: int, scope: Scope) -> Edge:
+    def _edge(self, k: int, tm, tr, typed: dict, src: int, dst: int, scope: Scope) -> Edge:
+        """The edge ``tr`` of process ``k`` from its typed labels (``typed``: (element id, kind) -> tree)."""
         selects, guard, sync, update = [], None, None, None
         labels = {}
         for lb in tr.labels:
@@ -1041,14 +1052,9 @@ class _Builder:
         lscope = scope
         if "select" in labels:
             lb = labels["select"]
-            try:
-                sel = parse_select(lb.text, self.type_names_local)
-            except ParseError as e:
-                self.refuse(f"select: syntax error: {e.message}", lb.origin, e.line, e.col, lb.xml_line)
-            fc = FunctionCompiler(self.module, None)
-            for name, ts, line, col in sel:
+            for name, ts, line, col in typed.get((tr.id, "select"), ()):
                 try:
-                    t = fc.resolve_type(ts, [], scope)
+                    t = declared(ts)
                 except EvaluationError as e:
                     self.refuse(f"select: {e.message}", lb.origin, e.line, e.col, lb.xml_line)
                 if t.kind != "int":
@@ -1058,7 +1064,7 @@ class _Builder:
             lscope = self._sel_scope(scope, selects)
         if "guard" in labels:
             lb = labels["guard"]
-            ge = self._parse(lb, "guard")
+            ge = typed.get((tr.id, "guard"))
             if ge is not None:
                 self.check_clocks(ge, lscope, lb, "guard")
                 guard = self._function(Stmt(ge.line, ge.col, "return", ge), "bool", selects, scope, k, lb,
@@ -1066,23 +1072,23 @@ class _Builder:
         channel, chan_index, send = None, None, False
         if "synchronisation" in labels:
             lb = labels["synchronisation"]
-            try:
-                r = parse_sync(lb.text, self.type_names_local)
-            except ParseError as e:
-                self.refuse(f"synchronisation: syntax error: {e.message}", lb.origin, e.line, e.col, lb.xml_line)
+            r = typed.get((tr.id, "synchronisation"))
             if r is not None:
                 ce, direction = r
                 send = direction == "!"
                 channel, chan_index = self._channel(ce, lscope, selects, scope, k, lb)
         if "assignment" in labels:
             lb = labels["assignment"]
-            ue = self._parse(lb, "update")
-            if ue is not None:
-                c = self._deriv_anywhere(ue)
-                if c is not None:
-                    self.refuse("update: clock rates in updates are not supported", lb.origin, c.line, c.col,
-                                lb.xml_line)
-                update = self._function(Stmt(ue.line, ue.col, "block", body=[Stmt(ue.line, ue.col, "expr", ue)]),
+            updates = typed.get((tr.id, "assignment"))
+            if updates:
+                for u in updates:
+                    c = self._deriv_anywhere(u)
+                    if c is not None:
+                        self.refuse("update: clock rates in updates are not supported", lb.origin, c.line, c.col,
+                                    lb.xml_line)
+                u0 = updates[0]
+                update = self._function(Stmt(u0.line, u0.col, "block", body=[Stmt(u.line, u.col, "expr", u)
+                                                                             for u in updates]),
                                         "void", selects, scope, k, lb, "update")
         return Edge(k, src, dst, tuple(selects), guard, channel, chan_index, send, update, tr.controllable, tr.id)
 
@@ -1130,7 +1136,9 @@ class _Builder:
         flat = None
         for idx, n in zip(indices, dims):
             flat = idx if flat is None else Expr(idx.line, idx.col, "binary", "+", [
-                Expr(idx.line, idx.col, "binary", "*", [flat, Expr(idx.line, idx.col, "int", value=n)]), idx])
+                Expr(idx.line, idx.col, "binary", "*", [flat, Expr(idx.line, idx.col, "int", value=n,
+                                                                   type=CHECKED_INT)], type=CHECKED_INT), idx],
+                type=CHECKED_INT)
         fn = self._function(Stmt(ce.line, ce.col, "return", flat), "int", selects, scope, k, lb, "channel index")
         total = ch.size
 

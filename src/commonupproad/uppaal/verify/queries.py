@@ -270,8 +270,8 @@ class PropertyCompiler:
 
 def checked_model(net: Network) -> CheckedModel:
     """The scopes of the network's model in which its queries are typed (its declarations, typed by the
-    checker)."""
-    return query_scope(net.model)
+    checker: those the network was built from)."""
+    return net.checked if net.checked is not None else query_scope(net.model)
 
 
 def _leaves(t: VT) -> int:

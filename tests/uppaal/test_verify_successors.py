@@ -65,6 +65,26 @@ def test_tutorial_model_successors_equal_reference(tmp_path, perturbed):
 
 
 @NO_PAPER
+@pytest.mark.parametrize("perturbed", [False, True])
+def test_tutorial_model_learned_effects_equal_reference(tmp_path, perturbed):
+    """Moves whose effects were learned (resets, decisions on counters, the delay) give the
+    reference's successors on every state of a 3,000-state prefix, and the learned effects are used."""
+    path = next(p for p in PAPER_MODELS if p.name.startswith("ZAM_Tutorial"))
+    if perturbed:
+        path = tmp_path / "perturbed.xml"
+        path.write_text(perturbed_paper_model(next(p for p in PAPER_MODELS
+                                                   if p.name.startswith("ZAM_Tutorial")).read_text(), seed=3))
+    net = build_network(path)
+    g = explore(net, Limits(max_states=3000))
+    learned = [m for plan in net._plans.values() if plan for m in plan.learned.values() if m is not None]
+    assert sum(m.reused for m in learned) > 1000
+    assert any(m.visible for m in learned if m.reused) and any(not m.visible for m in learned if m.reused)
+    assert any(not m.on for m in learned)  # the obstacles' and the ego's updates: rarely reused, not learned
+    assert assert_same_successors(net, g.states) > 3000
+    assert g.states == _reference_graph(path, 3000).states
+
+
+@NO_PAPER
 @pytest.mark.slow
 @pytest.mark.parametrize("path", PAPER_MODELS, ids=[p.name.split("_generated")[0] for p in PAPER_MODELS])
 def test_paper_model_successors_equal_reference(path):
@@ -152,7 +172,8 @@ def networks(draw):
             if sync:
                 labels["synchronisation"] = sync
             upd = draw(st.sampled_from(["", "n = (n + 1) % 4", f"x{p} = 0", "m[n % 2] = 1 - m[n % 2]",
-                                        "n = (n + k) % 4" if "select" in labels else "n = 0"]))
+                                        "n = (n + k) % 4" if "select" in labels else "n = 0",
+                                        "m[0] = m[1]", "m[1] = 1, m[0] = m[1]", f"n = 3, x{p} = 1"]))
             if upd:
                 labels["assignment"] = upd
             edges.append((f"l{src}", f"l{dst}", labels, draw(st.booleans())))
@@ -163,18 +184,20 @@ def networks(draw):
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(networks(), st.sampled_from([1, 3, 10 ** 9]))
-def test_random_networks_successors_equal_reference(xml, compile_after):
+@given(networks(), st.sampled_from([1, 3, 10 ** 9]), st.sampled_from([0, 2, 10 ** 9]))
+def test_random_networks_successors_equal_reference(xml, compile_after, warmup):
     """``compile_after``: the states after which a location vector's partial loads and reads are
-    compiled (both kinds are run)."""
+    compiled (both kinds are run); ``warmup``: the uses of a move's code before its effects are
+    learned (0: from the first use; 10 ** 9: never)."""
+    from commonupproad.uppaal.verify.effects import MoveEffects
     from commonupproad.uppaal.verify.network import _Plan
 
-    saved = _Plan.COMPILE_AFTER
-    _Plan.COMPILE_AFTER = compile_after
+    saved = _Plan.COMPILE_AFTER, MoveEffects.WARMUP
+    _Plan.COMPILE_AFTER, MoveEffects.WARMUP = compile_after, warmup
     try:
         _random_network_check(xml)
     finally:
-        _Plan.COMPILE_AFTER = saved
+        _Plan.COMPILE_AFTER, MoveEffects.WARMUP = saved
 
 
 def _random_network_check(xml):

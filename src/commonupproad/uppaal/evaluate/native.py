@@ -573,14 +573,19 @@ def _wrapper_source(py: str, params: list, ret: VT) -> str:
     converts the result; any failure runs the reference.  ``_mode[0]`` = 2: the kernel could not be
     compiled, the reference runs."""
     args, conv, back = [], [], []
+    leaves, views, merged_back = [], [], []  # int and bool leaves of the small arguments: one int64 buffer
     for k, (_, pt, ref) in enumerate(params):
         a = f"a{k}"
         if ref and pt.scalar:
             args += [a, f"{a}i"]
-            dtype = "_f64" if pt.kind == "double" else "_i64"
-            conv.append(f"    _b{k} = _np.array([{a}[{a}i]], {dtype})")
             cast = {"double": "float", "bool": "bool"}.get(pt.kind, "int")
-            back.append(f"    {a}[{a}i] = {cast}(_b{k}[0])")
+            if pt.kind == "double":
+                conv.append(f"    _b{k} = _np.array([{a}[{a}i]], _f64)")
+                back.append(f"    {a}[{a}i] = {cast}(_b{k}[0])")
+            else:
+                views.append(f"    _b{k} = _buf[{len(leaves)}:{len(leaves) + 1}]")
+                merged_back.append(f"    {a}[{a}i] = {cast}(_l[{len(leaves)}])")
+                leaves.append(f"{a}[{a}i]")
             continue
         args.append(a)
         if pt.scalar:
@@ -590,15 +595,18 @@ def _wrapper_source(py: str, params: list, ret: VT) -> str:
         if n <= _SMALL:
             paths: list = []
             _leaf_paths(pt, a, paths)
-            conv.append(f"    _b{k} = _np.array(({''.join(p + ', ' for p, _ in paths)}), _i64)")
-        else:
-            conv.append(f"    _b{k} = _np.array(_flat(_T{k}, {a}), _i64)")
+            views.append(f"    _b{k} = _buf[{len(leaves)}:{len(leaves) + n}]")
+            if ref:
+                merged_back.append(f"    {a}[:] = {_rebuild_code(pt, '_l', [len(leaves)])}")
+            leaves += [p for p, _ in paths]
+            continue
+        conv.append(f"    _b{k} = _np.array(_flat(_T{k}, {a}), _i64)")
         if ref:
-            if n <= _SMALL:
-                back.append(f"    _l = _b{k}.tolist()")
-                back.append(f"    {a}[:] = {_rebuild_code(pt, '_l', [0])}")
-            else:
-                back.append(f"    {a}[:] = _unflat(_T{k}, _b{k}.tolist(), 0)[0]")
+            back.append(f"    {a}[:] = _unflat(_T{k}, _b{k}.tolist(), 0)[0]")
+    if leaves:  # one conversion for every small argument; each is a contiguous view of it
+        conv = [f"    _buf = _np.array(({''.join(x + ', ' for x in leaves)}), _i64)"] + views + conv
+    if merged_back:
+        back = ["    _l = _buf.tolist()"] + merged_back + back
     sig = ", ".join(args)
     call = ", ".join(f"_b{k}" if not (ref and pt.scalar) else f"_b{k}, 0" for k, (_, pt, ref) in enumerate(params))
     if ret.kind == "void":

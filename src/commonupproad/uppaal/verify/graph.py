@@ -5,6 +5,7 @@ from __future__ import annotations
 import gc
 import time
 from collections import deque
+from collections.abc import Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable, Optional
@@ -167,59 +168,63 @@ def search_globally(net: Network, p: Callable, limits: Limits, cache: SuccessorC
 
 def explore(net: Network, limits: Limits = Limits(), progress: Optional[Callable] = None,
             cache: Optional[SuccessorCache] = None) -> Graph:
-    """Breadth-first exploration from the initial state (stops at ``limits``; Ctrl-C stops it too)."""
-    successors = cache if cache is not None else SuccessorCache(net)
+    """Breadth-first exploration from the initial state (stops at ``limits``; Ctrl-C stops it too).
+    Successors already in ``cache`` (of an on-the-fly search) are taken from it, and taken out: the
+    graph holds them afterwards."""
+    table = cache.table if cache is not None else {}
+    successors = net.successors
     g = Graph(net)
     t0 = time.perf_counter()
     init = net.initial
     g.states.append(init)
     g.index[init] = 0
     queue = deque([0])
-    states, index, succ = g.states, g.index, g.succ
+    states, index, succ, delays = g.states, g.index, g.succ, g.delay
     costs = g.costs = [] if net.cost is not None else None
     budget = limits.max_states
     until = limits.until(t0)
     deadline = None if until is None else until.at
+    transitions = 0
+    pop, append, new_index = queue.popleft, queue.append, index.setdefault
     try:
         while queue:
-            i = queue.popleft()
+            i = pop()
+            s = states[i]
+            r = table.pop(s, None) if table else None
+            if r is None:
+                r = successors(s)
             out = []
-            if costs is not None:
-                row = []
             dpos = -1
-            for nxt, ctrl, move, cst in successors(states[i]):
-                if costs is not None:
-                    row.append(cst)
+            for nxt, ctrl, move, _ in r:
                 if move is None:
                     dpos = len(out)
-                j = index.get(nxt)
-                if j is None:
-                    if budget is not None and len(states) >= budget:
+                n = len(states)
+                j = new_index(nxt, n)
+                if j == n:
+                    if budget is not None and n >= budget:
+                        del index[nxt]
                         g.complete, g.stopped = False, f"state budget {budget} reached"
                         raise _Stop
-                    j = len(states)
                     states.append(nxt)
-                    index[nxt] = j
-                    queue.append(j)
+                    append(j)
                 out.append((j, ctrl))
             succ.append(out)
-            g.delay.append(dpos)
+            delays.append(dpos)
             if costs is not None:
-                costs.append(row)
-            g.transitions += len(out)
+                costs.append([cst for _, _, _, cst in r])
+            transitions += len(out)
             if deadline is not None and time.perf_counter() > deadline:
                 g.complete, g.stopped = False, f"time limit {until.seconds:g} s reached"
                 raise _Stop
             if progress is not None and (i & 1023) == 0:
                 progress(len(states))
-            if cache is None:
-                successors.table.pop(states[i], None)
     except _Stop:
         pass
     except INTERRUPTS as interrupt:
         if not is_interrupt(interrupt):
             raise
         g.complete, g.stopped = False, "interrupted"
+    g.transitions = transitions
     while len(succ) < len(states):
         succ.append([])  # unexpanded states (only when incomplete)
         g.delay.append(-1)
@@ -326,14 +331,23 @@ def until_all(succ: list, p: list, q: list, deadline: Optional[Deadline] = None)
     return win
 
 
-def safety_game(succ: list, p: list, deadline: Optional[Deadline] = None) -> tuple[list, dict]:
+def safety_game(succ: list, p: list, deadline: Optional[Deadline] = None) -> tuple[list, "SafetyMoves"]:
     """control: A[] p.  Returns (winning, strategy): a state wins when p holds, every uncontrollable
-    successor wins, and some controllable move (an edge or waiting) wins or there is none."""
+    successor wins, and some controllable move (an edge or waiting) wins or there is none.  The
+    strategy is the most permissive one: every controllable move to a winning state."""
     n = len(succ)
     lose = [not x for x in p]
-    nctrl = [sum(1 for _, c in succ[i] if c) for i in range(n)]
+    nctrl = [0] * n
     ticker = Ticker(deadline, "the control: A[] fixpoint")
-    pred = _preds(succ, ticker)
+    pred = [[] for _ in succ]
+    for i, out in enumerate(succ):  # the predecessors and the controllable moves, in one pass
+        ticker.tick()
+        k = 0
+        for j, c in out:
+            pred[j].append((i, c))
+            if c:
+                k += 1
+        nctrl[i] = k
     work = [i for i in range(n) if lose[i]]
     while work:
         ticker.tick()
@@ -350,8 +364,33 @@ def safety_game(succ: list, p: list, deadline: Optional[Deadline] = None) -> tup
                     lose[i] = True
                     work.append(i)
     win = [not x for x in lose]
-    strategy = {i: {k for k, (j, c) in enumerate(succ[i]) if c and win[j]} for i in range(n) if win[i]}
-    return win, strategy
+    return win, SafetyMoves(succ, win)
+
+
+class SafetyMoves(Mapping):
+    """The most permissive winning strategy of a safety game, as a mapping: winning state -> the
+    positions of its controllable moves to winning states.  The winning set and the graph determine
+    it; each state's set is formed when it is first asked for."""
+
+    __slots__ = ("succ", "win", "_sets")
+
+    def __init__(self, succ: list, win: list):
+        self.succ, self.win, self._sets = succ, win, {}
+
+    def __getitem__(self, i):
+        r = self._sets.get(i)
+        if r is None:
+            if type(i) is not int or not 0 <= i < len(self.win) or not self.win[i]:
+                raise KeyError(i)
+            win = self.win
+            r = self._sets[i] = {k for k, (j, c) in enumerate(self.succ[i]) if c and win[j]}
+        return r
+
+    def __iter__(self):
+        return (i for i, w in enumerate(self.win) if w)
+
+    def __len__(self) -> int:
+        return sum(self.win)
 
 
 def reach_game(succ: list, p: list, q: list, deadline: Optional[Deadline] = None) -> tuple[list, dict]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from ..lang.ast import Expr, Stmt, VarDecl
 from ..evaluate.expressions import Scope
+from .effects import INSPECTED, HiddenRead
 
 LIMIT = 200_000  # stored results per function (the table is cleared when full)
 
@@ -141,7 +142,9 @@ def _thaw_code(t, v: str, depth: int = 0) -> str:
 def _wrapper(fn, params):
     """A memoising wrapper with the generated function's calling convention, generated for the
     parameter types: the key holds every argument's value (and the current value of every reference,
-    which the function may read); a hit writes the stored reference values back."""
+    which the function may read); a hit writes the stored reference values back.  A key holding a
+    hidden leaf (:mod:`.effects`, while a move's effect is learned) is not looked up: the function runs,
+    and only what its own code inspects counts."""
     args, key, outs, back = [], [], [], []
     for k, (_, pt, ref) in enumerate(params):
         a = f"a{k}"
@@ -162,7 +165,11 @@ def _wrapper(fn, params):
     src = "\n".join([
         f"def _memo_call({sig}):",
         f"    _key = ({''.join(k + ', ' for k in key)})",
-        "    _hit = _table.get(_key)",
+        "    try:",
+        "        _hit = _table.get(_key)",
+        "    except _HiddenRead:",  # a hidden leaf in the key: hashing it is no read, the function's code runs
+        "        _INSPECTED.pop()",
+        f"        return _fn({sig})",
         "    if _hit is None:",
         f"        _result = _fn({sig})",
         "        if len(_table) >= _LIMIT:",
@@ -175,7 +182,8 @@ def _wrapper(fn, params):
         "    return _thaw(_result) if type(_result) is tuple else _result",
     ]) + "\n"
     table: dict = {}
-    ns = {"_fn": fn, "_table": table, "_LIMIT": LIMIT, "_freeze": _freeze, "_thaw": _thaw}
+    ns = {"_fn": fn, "_table": table, "_LIMIT": LIMIT, "_freeze": _freeze, "_thaw": _thaw,
+          "_HiddenRead": HiddenRead, "_INSPECTED": INSPECTED}
     exec(compile(src, f"<uppaal memo {getattr(fn, '__name__', 'function')}>", "exec"), ns)
     call = ns["_memo_call"]
     call.__wrapped__ = fn

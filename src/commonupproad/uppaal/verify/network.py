@@ -37,6 +37,7 @@ from ..evaluate.expressions import Scope, Sym, declared
 from ..evaluate.runtime import EvaluationError
 from ..evaluate.values import VT, vt_of
 from ...errors import InputError
+from .effects import MISS, Hidden, MoveEffects, apply_effect, visible_float
 
 CMP = ("<", "<=", ">", ">=", "==", "!=")
 
@@ -170,6 +171,7 @@ class Network:
                     f"def _vread{k}():", "    return (" + "".join(f"{pack[i - self.nproc]}, " for i in range(a, b)) + ")"]
         offset = self.nproc
         text = re.sub(r"@(\d+)@", lambda m: f"_S[{int(m.group(1)) + offset}]", "\n".join(src) + "\n")
+        self.ns["_vfloat"], self.ns["_vclk"] = visible_float, _visible_clk
         exec(compile(text, "<uppaal network layout>", "exec"), self.ns)
         self._pack, self._unpack = self.ns["_vpack"], self.ns["_vunpack"]
         self._var_fns = {py: (self.ns[f"_vload{k}"], self.ns[f"_vread{k}"], a, b) for k, (py, a, b) in enumerate(spans)}
@@ -187,6 +189,7 @@ class Network:
         text = "\n".join(["def _vdelay():"] + glob + (delay or ["    pass"])) + "\n"
         exec(compile(text, "<uppaal network delay>", "exec"), self.ns)
         self._delay = self.ns["_vdelay"]
+        self._plans.clear()  # the delay's learned effects depend on the ceiling
 
     def _rebuild(self, t: VT, code: str, readable: str, pack: list, clocks: list) -> str:
         """Python source rebuilding the value at ``code`` from slots ``@k]`` (numbered later)."""
@@ -291,6 +294,30 @@ class Network:
             self._partial[key] = fn
         return fn
 
+    def effects(self, names: Optional[frozenset], run) -> Optional["MoveEffects"]:
+        """The learned effects (:mod:`.effects`) of a move that may touch the variables ``names`` and
+        whose code ``run()`` runs its updates and says whether the target's invariants hold; None when
+        what it touches cannot be said."""
+        if names is None:
+            return None
+        order = sorted(names, key=lambda py: self._var_fns[py][2])
+        leaves = tuple(p for py in order for p in range(self._var_fns[py][2], self._var_fns[py][3]))
+
+        def probes(_names=names, _order=order):
+            key = ("probe", _names)
+            fns = self._partial.get(key)
+            if fns is None:
+                glob = [f"    global {', '.join(_order)}"] if _order else []
+                loads = [self._var_src[py][0].replace("float(", "_vfloat(") for py in _order]
+                reads = [x.replace("_clk(", "_vclk(") for py in _order for x in self._var_src[py][1]]
+                load = self._exec("\n".join(["def _vprobe(_S):"] + glob + (loads or ["    pass"])) + "\n",
+                                  "_vprobe")
+                read = self._exec("def _vshow():\n    return (" + "".join(f"{x}, " for x in reads) + ")\n",
+                                  "_vshow")
+                fns = self._partial[key] = (load, read)
+            return fns
+        return MoveEffects(leaves, probes, run, self._unpack)
+
     def _read_all(self, state: tuple) -> tuple:
         """Every leaf read from the namespace (a partial read's signature)."""
         return self._pack()
@@ -314,7 +341,7 @@ class Network:
         of failed guards, their targets, updates, invariants and controllability, and what each may
         touch); the result equals :meth:`successors_reference`, which enumerates the edges afresh for
         every state."""
-        locs = state[:self.nproc]
+        locs = state[:len(self.processes)]
         plan = self._plans.get(locs)
         if plan is None:
             plan = self._plans[locs] = _Plan.make(self, locs)
@@ -427,7 +454,7 @@ class _Plan:
     """
 
     __slots__ = ("locs", "committed", "urgent", "delay_invariants", "entries", "cache", "delay_ok",
-                 "guard_touched", "guard_load", "delay_touched", "calls", "compiled", "guarded", "bits")
+                 "guard_touched", "guard_load", "delay_touched", "calls", "compiled", "guarded", "bits", "learned")
 
     #: states after which a location vector's partial loads and reads are compiled into one function each
     COMPILE_AFTER = 200
@@ -459,6 +486,7 @@ class _Plan:
                 plan.bits[k] = 1 << j
                 j += 1
         plan.cache = {}
+        plan.learned = {}  # (failed guards, move position or None for the delay) -> MoveEffects or None
         plan.delay_invariants = [inv for inv in (net.processes[pi].locations[li].invariant
                                                  for pi, li in enumerate(locs)) if inv is not None]
         plan.delay_ok = not committed and not urgent
@@ -510,12 +538,18 @@ class _Plan:
             touched = _union(net, [u for u, _, _, _ in updates] + invs)
             load = net._unpack if touched is None else net.partial_load(touched, self.compiled)
             read = net._read_all if touched is None else net.partial_read(touched, self.compiled)
+            learned = self.learned.get((failed, len(out)))
+            if learned is None:
+                learned = self.learned[(failed, len(out))] = net.effects(touched, _runner(updates, invs))
             out.append((move, tuple(new), tuple(updates), tuple(invs), any(e.controllable for _, e, _ in move),
-                        load, read))
+                        load, read, learned))
         t = self.delay_touched
         delay = (net._unpack, net._read_all) if t is None else (
             net.partial_load(t, self.compiled), net.partial_read(t, self.compiled))
-        return tuple(out), urgent_sync, delay
+        learned = self.learned.get((failed, None))
+        if learned is None and self.delay_ok and not urgent_sync:
+            learned = self.learned[(failed, None)] = net.effects(t, _delay_runner(net, self.delay_invariants))
+        return tuple(out), urgent_sync, delay + (learned,)
 
     def successors(self, net: "Network", state: tuple) -> list:
         self.calls += 1
@@ -537,11 +571,17 @@ class _Plan:
         hit = self.cache.get(failed)
         if hit is None:
             hit = self.cache[failed] = self.moves(net, failed)
-        moves, urgent_sync, (delay_load, delay_read) = hit
+        moves, urgent_sync, (delay_load, delay_read, delay_learned) = hit
         if cost is not None:
             return self._with_cost(net, state, moves, urgent_sync, cost)
         out = []
-        for move, new, updates, invs, ctrl, load, read in moves:
+        for move, new, updates, invs, ctrl, load, read, learned in moves:
+            if learned is not None and learned.on:
+                effect = learned.effect(state)
+                if effect is not MISS:
+                    if effect is not None:
+                        out.append((apply_effect(state, new, effect), ctrl, move, None))
+                    continue
             if load is not None:
                 load(state)
             for update, sel, pi, e in updates:
@@ -563,6 +603,12 @@ class _Plan:
                 raise net._abort(err, net.processes[move[0][0]], move[0][1], "invariant") from None
             out.append((nxt, ctrl, move, None))
         if self.delay_ok and not urgent_sync:
+            if delay_learned is not None and delay_learned.on:
+                effect = delay_learned.effect(state)
+                if effect is not MISS:
+                    if effect is not None:
+                        out.append((apply_effect(state, self.locs, effect), True, None, None))
+                    return out
             if delay_load is not None:
                 delay_load(state)
             net._delay()
@@ -580,7 +626,7 @@ class _Plan:
         whole state is loaded before each move and the clock set to a probe value."""
         unpack, ns, pack = net._unpack, net.ns, net._pack
         out = []
-        for move, new, updates, invs, ctrl, _, _ in moves:
+        for move, new, updates, invs, ctrl, _, _, _ in moves:
             unpack(state)
             ns[cost[0]] = _PROBE
             for update, sel, pi, e in updates:
@@ -617,6 +663,29 @@ class _Plan:
         return out
 
 
+def _runner(updates: tuple, invs: list):
+    """A move's code: its updates in order, then whether the target's invariants hold."""
+    def run(_updates=tuple(updates), _invs=tuple(invs)):
+        for update, sel, _, _ in _updates:
+            update(*sel)
+        for inv in _invs:
+            if not inv():
+                return False
+        return True
+    return run
+
+
+def _delay_runner(net: "Network", invs: list):
+    """The delay's code: every clock advances, then whether the invariants hold."""
+    def run(_net=net, _invs=tuple(invs)):
+        _net._delay()
+        for inv in _invs:
+            if not inv():
+                return False
+        return True
+    return run
+
+
 def _has_clock(t: VT) -> bool:
     """Whether ``t`` has a clock leaf that is part of the state (not a hybrid clock)."""
     if t.kind == "array":
@@ -649,6 +718,11 @@ def _probed(v: float):
     if abs(v) < _PROBE / 2:
         return ("=", v)
     return ("?", v)
+
+
+def _visible_clk(v):
+    """A clock leaf read back while a move's effect is learned (a hidden leaf as it is)."""
+    return v if type(v) is Hidden else _clk(v)
 
 
 def _clk(v: float) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from collections.abc import Mapping
 from typing import Optional
 
 from ...errors import InputError
@@ -25,7 +26,7 @@ class UnsupportedQuery(InputError):
 @dataclass
 class Strategy:
     name: str
-    moves: dict  # state index -> set of allowed successor positions
+    moves: Mapping  # state index -> set of allowed successor positions
     kind: str  # safety / reach
 
 

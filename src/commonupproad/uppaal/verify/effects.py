@@ -1,0 +1,203 @@
+"""What a move does to a state, learned from runs that hide the leaves the move does not look at.
+
+A move's updates and its target's invariants are deterministic code over the variables they may touch
+(:meth:`~commonupproad.uppaal.verify.network.Network.touched`).  Many moves look at few of those leaves:
+a reset writes constants, a decision reads a counter, a process's update leaves every other field of
+the struct it writes as it was.  For such a move the successor is a function of a few leaves of the
+state, and computing it once per value of those leaves is enough.
+
+The leaves the move needs are found by running it with the others *hidden*: each hidden leaf is a
+:class:`Hidden` placeholder that raises :class:`HiddenRead` (and records itself) on every operation that
+inspects a value (arithmetic, comparison, truth value, conversion, hashing, indexing, iteration).  It
+can only be moved: assigned, copied into another variable, passed along.  When a run ends without
+inspecting a hidden leaf, it took the same path, with the same checks, as on every state that agrees
+with this one on the visible leaves, and each leaf it left is either a value computed from the visible
+leaves and constants, or a hidden leaf moved (to its own place or another's).  That *effect* (constants
+and moves per leaf, or "an invariant fails") is kept under the visible leaves' values and applied to
+every such state without running the code.  When a run inspects a hidden leaf, that leaf becomes
+visible and the run is repeated; effects learned with fewer visible leaves are dropped.  A move whose
+effects are rarely reused stops learning and runs its code (see :class:`MoveEffects`).
+
+Any other failure of a learning run (an evaluation error, anything raised without a hidden leaf
+inspected) learns nothing: the caller runs the move's code on the real state, which raises the
+reference's error where there is one.
+"""
+from __future__ import annotations
+
+from operator import itemgetter
+from typing import Callable, Optional
+
+#: the hidden leaves inspected since the list was last cleared (every :class:`Hidden` operation that
+#: raises records its leaf here first, so an inspection is seen even where model code catches the error)
+INSPECTED: list = []
+
+_MISS = object()
+
+
+class HiddenRead(Exception):
+    """Model code inspected the value of a hidden state leaf."""
+
+    def __init__(self, leaf: int):
+        super().__init__(f"hidden state leaf {leaf} inspected")
+        self.leaf = leaf
+
+
+class Hidden:
+    """The placeholder of state leaf ``leaf``: it can be moved around, never inspected."""
+
+    __slots__ = ("leaf",)
+
+    def __init__(self, leaf: int):
+        self.leaf = leaf
+
+    def _inspect(self, *args, **kwargs):
+        INSPECTED.append(self.leaf)
+        raise HiddenRead(self.leaf)
+
+    def __repr__(self) -> str:
+        return f"<hidden leaf {self.leaf}>"
+
+
+#: every special method through which Python (or numpy, math, marshal) reads a value
+INSPECTIONS = (
+    "__bool__", "__int__", "__float__", "__index__", "__complex__", "__round__", "__trunc__", "__floor__",
+    "__ceil__", "__abs__", "__neg__", "__pos__", "__invert__", "__hash__", "__eq__", "__ne__", "__lt__",
+    "__le__", "__gt__", "__ge__", "__len__", "__iter__", "__getitem__", "__setitem__", "__contains__",
+    "__call__", "__format__", "__reduce__", "__reduce_ex__", "__array__", "__copy__", "__deepcopy__",
+    "__add__", "__radd__", "__sub__", "__rsub__", "__mul__", "__rmul__", "__truediv__", "__rtruediv__",
+    "__floordiv__", "__rfloordiv__", "__mod__", "__rmod__", "__divmod__", "__rdivmod__", "__pow__",
+    "__rpow__", "__and__", "__rand__", "__or__", "__ror__", "__xor__", "__rxor__", "__lshift__",
+    "__rlshift__", "__rshift__", "__rrshift__", "__matmul__", "__rmatmul__",
+)
+for _name in INSPECTIONS:
+    setattr(Hidden, _name, Hidden._inspect)
+del _name
+
+
+def visible_float(v):
+    """A clock leaf as the namespace holds it (a float), a hidden one as it is."""
+    return v if type(v) is Hidden else float(v)
+
+
+class MoveEffects:
+    """The learned effects of one move (or of the delay) of one location vector.
+
+    ``leaves``: the state positions of every leaf of the variables the move may touch, in state order;
+    ``probes()`` makes ``(load, read)`` (once, when the first effect is learned): ``load(probe)`` writes those variables of a probe state (a list) into the namespace, clocks as
+    floats and hidden leaves as they are; ``read()`` returns those leaves from the namespace in the same
+    order (clocks as ints, hidden leaves as they are; a clock value that is not an integer raises);
+    ``run()`` runs the updates and returns whether the target's invariants hold; ``restore(state)``
+    loads the real state into the namespace again.
+    """
+
+    __slots__ = ("leaves", "visible", "key", "table", "load", "read", "run", "restore", "on", "uses",
+                 "reused")
+
+    #: uses of the move's code before its effects are learned (a short search never pays for learning)
+    WARMUP = 64
+    #: uses after which a move whose learned effects were reused for fewer than half of them stops learning
+    TRIAL = 64
+    #: the most leaves a move may need (one learning run each) before it stops learning
+    VISIBLE = 24
+    #: the most effects kept per move
+    LIMIT = 50_000
+
+    def __init__(self, leaves: tuple, probes: Callable, run: Callable, restore: Callable):
+        self.leaves = leaves
+        self.visible: tuple = ()
+        self.key = _key_of(())
+        self.table: dict = {}
+        self.load = probes  # () -> (load, read), generated when the first effect is learned
+        self.read = None
+        self.run, self.restore = run, restore
+        self.on = True
+        self.uses = 0
+        self.reused = 0
+
+    def effect(self, state: tuple):
+        """The effect of the move on ``state``: ``(constants, moves)`` (position -> value, position ->
+        position it takes its leaf from), ``None`` when an invariant fails, or ``_MISS`` when it cannot
+        be said (the caller then runs the move's code)."""
+        self.uses += 1
+        if self.uses <= self.WARMUP:
+            return _MISS
+        e = self.table.get(self.key(state), _MISS)
+        if e is not _MISS:
+            self.reused += 1
+            return e
+        if self.uses >= self.TRIAL + self.WARMUP and 2 * self.reused < self.uses - self.WARMUP or \
+                len(self.table) >= self.LIMIT:
+            self.on = False
+            return _MISS
+        return self.learn(state)
+
+    def learn(self, state: tuple):
+        """Run the move with every leaf but the visible ones hidden, until no hidden leaf is inspected."""
+        if self.read is None:
+            self.load, self.read = self.load()
+        while True:
+            probe = list(state)
+            shown = set(self.visible)
+            for p in self.leaves:
+                if p not in shown:
+                    probe[p] = Hidden(p)
+            del INSPECTED[:]
+            failed = False
+            try:
+                self.load(probe)
+                ok = self.run()
+                out = self.read() if ok else None
+            except Exception:
+                failed = True
+            finally:
+                self.restore(state)
+            seen = [p for p in INSPECTED if p not in shown]
+            del INSPECTED[:]
+            if seen:
+                if len(shown) >= self.VISIBLE:
+                    self.on = False
+                    return _MISS
+                self.visible = tuple(sorted(shown | {seen[0]}))
+                self.key = _key_of(self.visible)
+                self.table.clear()
+                continue
+            if failed:
+                return _MISS  # not about hidden leaves: the move's own code says what happens
+            if out is None:
+                e = None
+            else:
+                consts, moves = [], []
+                for p, v in zip(self.leaves, out):
+                    if type(v) is Hidden:
+                        if v.leaf != p:
+                            moves.append((p, v.leaf))
+                    elif p not in shown or type(v) is not type(state[p]) or v != state[p]:
+                        consts.append((p, v))
+                e = (tuple(consts), tuple(moves))
+            self.table[self.key(state)] = e
+            return e
+
+
+def _key_of(visible: tuple):
+    if not visible:
+        return _empty
+    return itemgetter(*visible)
+
+
+def _empty(state):
+    return ()
+
+
+def apply_effect(state: tuple, locs: tuple, effect) -> tuple:
+    """The successor of ``state`` with locations ``locs`` under a learned effect (not None)."""
+    out = list(state)
+    out[:len(locs)] = locs
+    consts, moves = effect
+    for p, v in consts:
+        out[p] = v
+    for p, q in moves:
+        out[p] = state[q]
+    return tuple(out)
+
+
+MISS = _MISS

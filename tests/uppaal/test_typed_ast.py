@@ -217,8 +217,8 @@ def typing_pair():
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(text=_texts())
 def test_the_checkers_types_are_the_evaluators(typing_pair, text):
-    """Every node's kind (int, bool or double) as the checker writes it equals the type the evaluator's
-    compiler derives for the same node."""
+    """Every node's kind (int, bool or double) as the checker writes it is the kind of the value the
+    evaluator's compiled code has for the same node."""
     from commonupproad.uppaal.evaluate.compiler import FunctionCompiler
     from commonupproad.uppaal.evaluate.runtime import EvaluationError
     from commonupproad.uppaal.lang import check_property
@@ -289,3 +289,25 @@ def test_each_instance_is_typed_with_its_arguments(tmp_path):
     m.write_text(nta("", over, "P1 = P(2);\nsystem P1;"))
     with pytest.raises(VerificationAborted, match=r"value 3 out of range \[0,2\]"):
         Verifier(m).run(read_queries(None, ["E<> P1.k == 0 && false"]))
+
+
+def test_the_compilers_arithmetic_is_the_type_on_the_node():
+    """The compiler computes with ints or doubles as the node's type says, not from its operands: the same
+    tree ``n / k`` over two ints truncates when typed int and divides exactly when (for this test) typed
+    double."""
+    from commonupproad.uppaal.evaluate import Evaluator
+    from commonupproad.uppaal.evaluate.compiler import FunctionCompiler
+    from commonupproad.uppaal.lang.parser import parse_expression
+    from commonupproad.uppaal.lang.types import DOUBLE
+    ev = Evaluator.from_declarations("int n = 7; int k = 2;")
+    tree = parse_expression("n / k")
+    ev._typed(tree, "")
+
+    def value():
+        fc = FunctionCompiler(ev._module, None, const_only=False)
+        r = fc.expr(tree, ev._scope)
+        return r.t.kind, ev._module.run_expr(fc, fc.need(r, "'1:1'"), "n / k")
+
+    assert value() == ("int", 3)
+    tree.type = DOUBLE
+    assert value() == ("double", 3.5)

@@ -100,6 +100,17 @@ def literal(v, t: VT) -> str:
 _CMP = ("<", "<=", ">", ">=", "==", "!=")
 
 
+def checked_kind(e) -> str:
+    """'i' when the checker typed ``e`` int or bool, 'd' when double or clock, '' otherwise: whether the
+    code computes with ints or doubles is the checker's type of the node."""
+    k = e.type.kind
+    if k in ("int", "bool"):
+        return "i"
+    if k in ("double", "clock"):
+        return "d"
+    return ""
+
+
 def returned(t: VT) -> VT:
     """The type of a function's result: a return value is no variable, so an int result is only held
     to 32 bits (not to the declared return range) and a bool result is the truth of the value."""
@@ -288,7 +299,7 @@ class ExprCompiler:
         if op == "+":
             return a
         if op == "-":
-            if a.t.numeric_kind == "d":
+            if checked_kind(e) == "d":
                 return R(f"(-{a.code})", DOUBLE)
             if not a.unchecked and -a.t.lo <= INT32_MAX:
                 return R(f"(-{a.code})", VT("int", -a.t.hi, -a.t.lo))
@@ -303,7 +314,9 @@ class ExprCompiler:
         return self.binop(e.op, self.expr(e.args[0], scope), self.expr(e.args[1], scope), e)
 
     def binop(self, op: str, a: R, b: R, e) -> R:
-        """``a op b`` of two compiled operands (``e`` locates errors), folded when both are known."""
+        """``a op b`` of two compiled operands, folded when both are known.  ``e``: the node whose type (as
+        the checker wrote it) is the result's -- the operation itself, or the compound assignment or the
+        ``++``/``--`` it is part of; it also locates errors."""
         return self.fold(self.binop_code(op, a, b, e), a, b)
 
     def binop_code(self, op: str, a: R, b: R, e) -> R:
@@ -321,7 +334,7 @@ class ExprCompiler:
             if op in ("==", "!=") and a.t.compatible(b.t) and b.t.compatible(a.t):
                 return R(f"({a.code} {op} {b.code})", BOOL)
             err(e, f"operator '{op}' on {a.t.describe()} and {b.t.describe()}")
-        both_int = ka == "i" and kb == "i"
+        both_int = checked_kind(e) == "i"  # int or double arithmetic: the checker's type of the result
         if op in _CMP:
             return R(f"({self.need(a, p)} {op} {self.need(b, p)})", BOOL)
         if op in ("+", "-", "*"):
@@ -361,7 +374,7 @@ class ExprCompiler:
         if op == ">>":
             return R(f"_shr({self.need(a, p)}, {self.need(b, p)}, {p})", INT32)
         if op in ("&", "|", "^"):
-            t = BOOL if a.t.kind == "bool" and b.t.kind == "bool" else INT32
+            t = BOOL if e.type.kind == "bool" else INT32
             return R(f"({self.need(a, p)} {op} {self.need(b, p)})", t)
         err(e, f"unknown operator '{op}'")
 
@@ -373,8 +386,8 @@ class ExprCompiler:
         p = pos_of(e)
         ka, kb = a.t.numeric_kind, b.t.numeric_kind
         if ka and kb:
-            if ka == "i" and kb == "i":
-                if a.t.kind == "bool" and b.t.kind == "bool":
+            if checked_kind(e) == "i":
+                if e.type.kind == "bool":
                     t = BOOL
                 elif a.unchecked or b.unchecked:
                     t = INT32
@@ -404,7 +417,7 @@ class ExprCompiler:
         body = self.expr(e.args[0], inner)
         rng = f"range({t.lo}, {t.hi + 1})"
         if e.op == "sum":
-            if body.t.numeric_kind != "i":
+            if checked_kind(e) != "i":
                 err(e, "'sum' needs an integer body")
             return R(f"sum({self.need(body, pos_of(e))} for {py} in {rng})", INT32, unchecked=True)
         fn = "all" if e.op == "forall" else "any"
@@ -422,7 +435,7 @@ class ExprCompiler:
             return self.minmax(e, scope)
         if name not in BUILTINS or s is not None:
             err(e, f"unknown function '{name}'")
-        ret, kinds, _, takes_pos = BUILTINS[name]
+        _, kinds, _, takes_pos = BUILTINS[name]
         if len(e.args) != len(kinds):
             err(e, f"'{name}' takes {len(kinds)} argument(s), got {len(e.args)}")
         p = pos_of(e)
@@ -438,7 +451,7 @@ class ExprCompiler:
             codes.append(self.need(a, p))
         if takes_pos:
             codes.append(p)
-        t = {"d": DOUBLE, "i": INT32, "b": BOOL}[ret]
+        t = {"double": DOUBLE, "int": INT32, "bool": BOOL}[e.type.kind]  # the checker's return type
         if name == "sqrt":  # the library's sqrt where it is defined (also -0.0 and inf), inline
             x = self.temp()
             return R(f"(_msqrt({x}) if ({x} := {codes[0]}) >= 0.0 else b_sqrt({x}))", t)
@@ -466,7 +479,7 @@ class ExprCompiler:
         if not a.t.numeric_kind or not b.t.numeric_kind:
             err(e, f"arguments of '{e.value}' must be numbers")
         p = pos_of(e)
-        t = INT32 if a.t.numeric_kind == "i" and b.t.numeric_kind == "i" else DOUBLE
+        t = INT32 if checked_kind(e) == "i" else DOUBLE
         ca, cb = self.need(a, p), self.need(b, p)
         if t is DOUBLE:
             fn = "b_fmin" if e.value == "min" else "b_fmax"

@@ -690,7 +690,9 @@ class Checker:
             if a.kind in NUMERIC and b.kind in NUMERIC:
                 if "double" in (a.kind, b.kind):
                     return DOUBLE, False
-                return (a if a.kind == b.kind else INT).with_(const=False), False
+                if a.kind == b.kind and (a.kind != "int" or (a.lo, a.hi) == (b.lo, b.hi)):
+                    return a.with_(const=False), False
+                return (DOUBLE if "clock" in (a.kind, b.kind) else INT), False  # a clock's value is a double
             if not same_type(a, b):
                 self.error(e, f"branches of '?:' have incompatible types {describe(a)} and {describe(b)}")
                 return ERROR, False

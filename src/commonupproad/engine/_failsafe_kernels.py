@@ -177,7 +177,7 @@ def _store(out, i, j, x, y, d, v, p, rear_offset):
     out[i, j, 4] = p
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def track_rollout(states, lane, lane_pts, lane_off, decel, dt, n_steps, substeps, rear_offset, bounds,
                   lookahead_time, lookahead_min):
     """Lane-following manoeuvres of centre states (N, 5): samples at dt, 2 dt, ..., n_steps dt.
@@ -192,22 +192,51 @@ def track_rollout(states, lane, lane_pts, lane_off, decel, dt, n_steps, substeps
 
     Returns ``(samples (N, n_steps, 5), stop_step (N,), friction_ok (N,))`` as :func:`brake_rollout`.
     """
-    b = _bounds_tuple(bounds)
+    rear, vertex = lane_start(states, lane, lane_pts, lane_off, rear_offset)
+    out, stop, friction = track_chunk(rear, vertex, lane, lane_pts, lane_off, decel, dt, n_steps, substeps,
+                                      rear_offset, bounds, lookahead_time, lookahead_min)
+    for i in range(stop.shape[0]):
+        if stop[i] < 0:
+            stop[i] = n_steps
+    return out, stop, friction
+
+
+@njit(cache=True, nogil=True)
+def lane_start(states, lane, lane_pts, lane_off, rear_offset):
+    """The rollout state of centre states (N, 5) following the polylines ``lane``: ``(rear (N, 6): rear axle x, y,
+    steering angle, speed, heading and the start speed; vertex (N,): the lane vertex nearest the rear axle)``."""
     n = states.shape[0]
-    out = np.empty((n, n_steps, 5))
-    stop = np.full(n, n_steps, dtype=np.int64)
-    friction = np.ones(n, dtype=np.bool_)
-    h = dt / substeps
-    l_wb = bounds[B_WHEELBASE]
-    a_max = bounds[B_A_MAX]
+    rear = np.empty((n, 6))
+    vertex = np.empty(n, dtype=np.int64)
     for i in range(n):
         d, v, p = states[i, 2], states[i, 3], states[i, 4]
         if v <= STANDSTILL:
             v = 0.0
         x = states[i, 0] - rear_offset * math.cos(p)
         y = states[i, 1] - rear_offset * math.sin(p)
-        l0, l1 = lane_off[lane[i]], lane_off[lane[i] + 1]
-        k = _nearest_vertex(x, y, lane_pts, l0, l1)
+        rear[i, 0], rear[i, 1], rear[i, 2], rear[i, 3], rear[i, 4], rear[i, 5] = x, y, d, v, p, v
+        vertex[i] = _nearest_vertex(x, y, lane_pts, lane_off[lane[i]], lane_off[lane[i] + 1])
+    return rear, vertex
+
+
+@njit(cache=True, nogil=True)
+def track_chunk(rear, vertex, lane, lane_pts, lane_off, decel, dt, n_steps, substeps, rear_offset, bounds,
+                lookahead_time, lookahead_min):
+    """The next ``n_steps`` samples of :func:`track_rollout` from the rollout states ``rear``, ``vertex``
+    (:func:`lane_start`; advanced in place, so that chunks in sequence give the samples of one rollout):
+    ``(samples (N, n_steps, 5), first sample at a standstill or -1 (N,), friction_ok over the chunk (N,))``."""
+    b = _bounds_tuple(bounds)
+    n = rear.shape[0]
+    out = np.empty((n, n_steps, 5))
+    stop = np.full(n, -1, dtype=np.int64)
+    friction = np.ones(n, dtype=np.bool_)
+    h = dt / substeps
+    l_wb = bounds[B_WHEELBASE]
+    a_max = bounds[B_A_MAX]
+    for i in range(n):
+        x, y, d, v, p = rear[i, 0], rear[i, 1], rear[i, 2], rear[i, 3], rear[i, 4]
+        k = vertex[i]
+        l1 = lane_off[lane[i] + 1]
         for j in range(n_steps):
             if v > STANDSTILL:
                 a = -min(decel, v / dt) if decel > 0.0 else 0.0
@@ -215,9 +244,11 @@ def track_rollout(states, lane, lane_pts, lane_off, decel, dt, n_steps, substeps
                                                      a_max, lookahead_time, lookahead_min, b)
                 if not ok:
                     friction[i] = False
-            if v <= STANDSTILL and stop[i] == n_steps:
+            if v <= STANDSTILL and stop[i] < 0:
                 stop[i] = j
             _store(out, i, j, x, y, d, v, p, rear_offset)
+        rear[i, 0], rear[i, 1], rear[i, 2], rear[i, 3], rear[i, 4] = x, y, d, v, p
+        vertex[i] = k
     return out, stop, friction
 
 
@@ -286,7 +317,7 @@ def lane_leader(cx, cy, k, l0, l1, lane_pts, lane_arc, dead_end, a, b, polys, co
     return best, speed, found
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def follow_rollout(states, time_step, lane, lane_pts, lane_off, lane_arc, lane_vmax, lane_dead_end, row_of,
                    row_base, offsets, polys, counts, centres, radii, piece_vel, dt, n_steps, substeps, rear_offset,
                    bounds, lookahead_time, lookahead_min, accel, comfort, headway, min_gap, speedup, brake, length,
@@ -307,24 +338,36 @@ def follow_rollout(states, time_step, lane, lane_pts, lane_off, lane_arc, lane_v
 
     Returns ``(samples (N, n_steps, 5), stop_step (N,), friction_ok (N,))`` as :func:`brake_rollout`.
     """
+    rear, vertex = lane_start(states, lane, lane_pts, lane_off, rear_offset)
+    out, _, friction = follow_chunk(rear, vertex, time_step, lane, lane_pts, lane_off, lane_arc, lane_vmax,
+                                    lane_dead_end, row_of, row_base, offsets, polys, counts, centres, radii, piece_vel,
+                                    dt, n_steps, substeps, rear_offset, bounds, lookahead_time, lookahead_min, accel,
+                                    comfort, headway, min_gap, speedup, brake, length, width, corridor)
+    return out, np.full(states.shape[0], n_steps, dtype=np.int64), friction
+
+
+@njit(cache=True, nogil=True)
+def follow_chunk(rear, vertex, time_step, lane, lane_pts, lane_off, lane_arc, lane_vmax, lane_dead_end, row_of,
+                 row_base, offsets, polys, counts, centres, radii, piece_vel, dt, n_steps, substeps, rear_offset,
+                 bounds, lookahead_time, lookahead_min, accel, comfort, headway, min_gap, speedup, brake, length,
+                 width, corridor):
+    """The next ``n_steps`` samples of :func:`follow_rollout`, the first at ``time_step`` + 1, from the rollout
+    states ``rear``, ``vertex`` (:func:`lane_start`; advanced in place, so that chunks in sequence give the
+    samples of one rollout): ``(samples (N, n_steps, 5), -1 (N,): it never stops for good, friction_ok over the
+    chunk (N,))``."""
     b = _bounds_tuple(bounds)
-    n = states.shape[0]
+    n = rear.shape[0]
     out = np.empty((n, n_steps, 5))
-    stop = np.full(n, n_steps, dtype=np.int64)
+    stop = np.full(n, -1, dtype=np.int64)
     friction = np.ones(n, dtype=np.bool_)
     h = dt / substeps
     l_wb = bounds[B_WHEELBASE]
     a_max = bounds[B_A_MAX]
     root = 2.0 * math.sqrt(accel * comfort)
     for i in range(n):
-        d, v, p = states[i, 2], states[i, 3], states[i, 4]
-        if v <= STANDSTILL:
-            v = 0.0
-        v_start = v
-        x = states[i, 0] - rear_offset * math.cos(p)
-        y = states[i, 1] - rear_offset * math.sin(p)
+        x, y, d, v, p, v_start = rear[i, 0], rear[i, 1], rear[i, 2], rear[i, 3], rear[i, 4], rear[i, 5]
+        k = vertex[i]
         l0, l1 = lane_off[lane[i]], lane_off[lane[i] + 1]
-        k = _nearest_vertex(x, y, lane_pts, l0, l1)
         for j in range(n_steps):
             ts = time_step + j
             r = ts - row_base
@@ -356,6 +399,8 @@ def follow_rollout(states, time_step, lane, lane_pts, lane_off, lane_arc, lane_v
                 if not ok:
                     friction[i] = False
             _store(out, i, j, x, y, d, v, p, rear_offset)
+        rear[i, 0], rear[i, 1], rear[i, 2], rear[i, 3], rear[i, 4] = x, y, d, v, p
+        vertex[i] = k
     return out, stop, friction
 
 

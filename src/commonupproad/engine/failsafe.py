@@ -42,6 +42,7 @@ from typing import Optional
 
 import numpy as np
 
+from .._threads import in_slices
 from ..errors import InputError
 from ..game.timed_game import TimedGame
 from ._failsafe_kernels import brake_reachable, brake_rollout, collide_not_from_behind, follow_rollout, track_rollout
@@ -50,6 +51,12 @@ REAR_END = ("strict", "follower")
 
 #: RK4 substeps per scenario time step of the braking rollout
 SUBSTEPS = 4
+#: a lane-following rollout of at least this many states runs on slices of them on several threads (each state
+#: is rolled out over up to the predictions' end: tens of microseconds per state)
+ROLLOUT_SLICE_ROWS = 64
+#: the lane manoeuvres are rolled out and checked in chunks of these many time steps (the last one repeated):
+#: most states that fail, fail early
+ROLLOUT_CHUNKS = (4, 8, 16, 32, 64)
 #: default fail-safe deceleration as a fraction of the vehicle's a_max (the rest of the friction circle
 #: is left for the held steering angle's lateral acceleration)
 BRAKE_FRACTION = 0.8
@@ -171,53 +178,100 @@ class FailSafe:
         kind = np.full(n, -1, dtype=np.int64)
         if n == 0:
             return np.zeros(0, dtype=bool), kind
+        lanes_of: dict[bool, tuple[np.ndarray, np.ndarray]] = {}  # own: the (state, lane) pairs of all states
         for k, name in enumerate(self.manoeuvres):
             rows = np.flatnonzero(kind < 0)
             if len(rows) == 0:
                 break
-            rows, samples, stop, friction = self.rollout_kind(name, real[rows], time_step, rows)
-            if len(rows) == 0:
-                continue
-            ok = self._safe_samples(samples, stop, friction, time_step, real[rows], name)
+            pairs = None
+            if name != "brake":  # the lane candidates of all states, found once, restricted to ``rows``
+                own = name.startswith("lane_")
+                if own not in lanes_of:
+                    lanes_of[own] = self.lanes.candidates(real, own=own)
+                pairs = _restrict(*lanes_of[own], rows, n)
+            if name == "brake":
+                rows, samples, stop, friction = self.rollout_kind(name, real[rows], time_step, rows)
+                if len(rows) == 0:
+                    continue
+                ok = self._safe_samples(samples, stop, friction, time_step, real[rows], name)
+            else:  # rolled out in chunks: a state's rollout ends where it is found unsafe
+                idx, n_steps, roll = self._lane_roller(name, real[rows], time_step, pairs)
+                if len(idx) == 0:
+                    continue
+                rows = rows[idx]
+                ok = self._safe_run(len(rows), n_steps, roll, None, time_step, real[rows], name)
             kind[rows[ok & (kind[rows] < 0)]] = k
         return kind >= 0, kind
 
-    def rollout_kind(self, name: str, real: np.ndarray, time_step: int, rows: Optional[np.ndarray] = None):
+    def rollout_kind(self, name: str, real: np.ndarray, time_step: int, rows: Optional[np.ndarray] = None,
+                     pairs: Optional[tuple[np.ndarray, np.ndarray]] = None):
         """Samples of manoeuvre ``name`` from real states (N, 5): (rows it applies to -- the states with a lane
-        to follow; a state with several lanes appears once per lane --, samples, stop, friction)."""
+        to follow; a state with several lanes appears once per lane --, samples, stop, friction).  ``pairs``:
+        the states' (index, lane) candidates (:meth:`LaneSet.candidates`) when already known."""
         rows = np.arange(len(real)) if rows is None else np.asarray(rows)
         if name == "brake":
             samples, stop, friction = self.rollout(real)
             return rows, samples, stop, friction
-        lanes = self.lanes
-        own = name.startswith("lane_")
-        idx, lane = lanes.candidates(real, own=own)
+        idx, n_steps, roll = self._lane_roller(name, real, time_step, pairs)
         if len(idx) == 0:
             return idx, np.zeros((0, 1, 5)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
+        samples, stop, friction = roll(np.arange(len(idx)), 0, n_steps)
+        return rows[idx], samples, np.where(stop < 0, n_steps, stop), friction
+
+    def _lane_roller(self, name: str, real: np.ndarray, time_step: int,
+                     pairs: Optional[tuple[np.ndarray, np.ndarray]] = None):
+        """A lane manoeuvre's rollout from real states (N, 5), to be taken in chunks of time steps: (the (state,
+        lane) pairs' state indices (M,), its time steps, ``roll(live, j0, j1)``).  ``roll`` gives the samples
+        ``j0 .. j1 - 1`` of the pairs ``live`` (increasing; each pair's chunks in order, from 0): (samples (L,
+        j1 - j0, 5), its first sample at a standstill in the chunk or -1 (L,), friction over the chunk (L,))."""
+        from ._failsafe_kernels import follow_chunk, lane_start, track_chunk
+
+        lanes = self.lanes
+        none = (np.zeros(0, dtype=np.int64), 0, None)
+        idx, lane = lanes.candidates(real, own=name.startswith("lane_")) if pairs is None else pairs
+        if len(idx) == 0:
+            return none
         sub = np.ascontiguousarray(real[idx])
+        rear, vertex = lane_start(sub, lane, lanes.points, lanes.offsets, self.rear)
         if name.endswith("_follow"):
             n_steps = self.until - int(time_step)
             if n_steps < 1 or n_steps * self.dt > FOLLOW_SECONDS:
-                return idx[:0], np.zeros((0, 1, 5)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
+                return none
             row_of, row_base, vel = self.traffic
             t = self.predicates.table
-            samples, stop, friction = follow_rollout(
-                sub, int(time_step), lane, lanes.points, lanes.offsets, lanes.arc, lanes.vmax, lanes.dead_end,
-                row_of, row_base, t.offsets, t.polys, t.counts, t.centres, t.radii, vel, self.dt, n_steps, SUBSTEPS,
-                self.rear, self.bounds, LOOKAHEAD_TIME, LOOKAHEAD_MIN, FOLLOW_ACCEL, FOLLOW_COMFORT, FOLLOW_HEADWAY,
-                FOLLOW_GAP, FOLLOW_SPEEDUP, self.brake, self.length, self.width, FOLLOW_CORRIDOR)
-            return rows[idx], samples, stop, friction
-        if name.endswith("_keep"):
-            n_steps = self.until - int(time_step)
-            if n_steps < 1:  # nothing is known beyond the predictions: only a standstill counts there
-                return idx[:0], np.zeros((0, 1, 5)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
-            decel = 0.0
+            tail = (lanes.arc, lanes.vmax, lanes.dead_end, row_of, row_base, t.offsets, t.polys, t.counts, t.centres,
+                    t.radii, vel, self.dt)
+            tail2 = (SUBSTEPS, self.rear, self.bounds, LOOKAHEAD_TIME, LOOKAHEAD_MIN, FOLLOW_ACCEL, FOLLOW_COMFORT,
+                     FOLLOW_HEADWAY, FOLLOW_GAP, FOLLOW_SPEEDUP, self.brake, self.length, self.width, FOLLOW_CORRIDOR)
+            ts0 = int(time_step)
+
+            def chunk(r, k, ln, j0, m):
+                return follow_chunk(r, k, ts0 + j0, ln, lanes.points, lanes.offsets, *tail, m, *tail2)
         else:
-            decel = GENTLE if name == "lane_gentle" else self.brake
-            n_steps = int(math.ceil(max(float(sub[:, 3].max()), 0.0) / (decel * self.dt) - 1e-9)) + 1
-        samples, stop, friction = track_rollout(sub, lane, lanes.points, lanes.offsets, decel, self.dt, n_steps,
-                                                SUBSTEPS, self.rear, self.bounds, LOOKAHEAD_TIME, LOOKAHEAD_MIN)
-        return rows[idx], samples, stop, friction
+            if name.endswith("_keep"):
+                n_steps = self.until - int(time_step)
+                if n_steps < 1:  # nothing is known beyond the predictions: only a standstill counts there
+                    return none
+                decel = 0.0
+            else:
+                decel = GENTLE if name == "lane_gentle" else self.brake
+                n_steps = int(math.ceil(max(float(sub[:, 3].max()), 0.0) / (decel * self.dt) - 1e-9)) + 1
+
+            def chunk(r, k, ln, j0, m):
+                return track_chunk(r, k, ln, lanes.points, lanes.offsets, decel, self.dt, m, SUBSTEPS, self.rear,
+                                   self.bounds, LOOKAHEAD_TIME, LOOKAHEAD_MIN)
+
+        def roll(live: np.ndarray, j0: int, j1: int):
+            r, k = rear[live], vertex[live]  # copies: the chunk advances them, then they are stored back
+
+            def part(r_, k_, ln_):
+                return chunk(r_, k_, ln_, j0, j1 - j0)
+
+            out = in_slices(part, (r, k, lane[live]), min_rows=ROLLOUT_SLICE_ROWS)
+            rear[live], vertex[live] = r, k
+            return out
+
+        return idx, n_steps, roll
 
     @property
     def traffic(self) -> tuple[np.ndarray, int, np.ndarray]:
@@ -277,35 +331,68 @@ class FailSafe:
         obligation, end there, as they do for the committed trajectory).  ``start`` (N, 5): the states the
         samples start from, and ``name`` the manoeuvre (its input bounds), for the check between the samples of a
         continuous-time game."""
-        ok = np.asarray(friction, dtype=bool).copy()
+        def roll(live, j0, j1):
+            return samples[live, j0:j1], np.where(stop[live] < j1, stop[live], -1), np.ones(len(live), dtype=bool)
+
+        return self._safe_run(len(stop), samples.shape[1], roll, np.asarray(friction, dtype=bool), time_step,
+                              start, name, chunks=(samples.shape[1],))
+
+    def _safe_run(self, n: int, n_steps: int, roll, friction: Optional[np.ndarray], time_step: int,
+                  start: Optional[np.ndarray], name: str, chunks: Optional[tuple] = None) -> np.ndarray:
+        """:meth:`_safe_samples` of ``n`` manoeuvres of ``n_steps`` samples given in chunks by ``roll(live, j0,
+        j1)`` (:meth:`_lane_roller`; ``friction``: over the whole rollout when known before, else None).  The chunks
+        take the lengths ``chunks`` (default :data:`ROLLOUT_CHUNKS`; the last one repeated): a manoeuvre found unsafe in a chunk is not rolled
+        out further, and the verdicts equal those of the whole rollout."""
+        chunks = ROLLOUT_CHUNKS if chunks is None else chunks
+        ok = np.ones(n, dtype=bool) if friction is None else friction.copy()
         accel, steer = self.inputs_bound(name)
-        done = np.zeros(len(ok), dtype=bool)  # reached the goal safely: nothing more to check
-        followed = np.zeros((len(ok), self._n_obstacles), dtype=bool)  # first contact was from behind
-        n_steps = samples.shape[1]
+        done = np.zeros(n, dtype=bool)  # reached the goal safely: nothing more to check
+        followed = np.zeros((n, self._n_obstacles), dtype=bool)  # first contact was from behind
+        stop = np.full(n, n_steps, dtype=np.int64)
+        last = np.zeros((n, 5)) if start is None else np.array(start, dtype=float)  # each one's latest sample
+        pos = np.full(n, -1, dtype=np.int64)
         pred = self.predicates
         goal = self.game.task.goal
-        for j in range(n_steps):
-            ts = time_step + j + 1
-            moving = np.flatnonzero(ok & ~done & (stop >= j))  # the sample at which it stops is still checked
-            if len(moving) == 0:
+        j0, c, checking = 0, 0, True
+        while j0 < n_steps and checking:
+            j1 = min(n_steps, j0 + int(chunks[min(c, len(chunks) - 1)]))
+            c += 1
+            live = np.flatnonzero(ok)  # rolled on: the goal's too (their friction circle still counts)
+            if len(live) == 0:
                 break
-            if ts > self.last_step:  # beyond the obstacle table: not known to be safe
-                ok[moving] = False
-                break
-            s = samples[moving, j]
-            x, y, th = (np.ascontiguousarray(s[:, c]) for c in (0, 1, 4))
-            corners = pred.corners(x, y, th)
-            if self.continuous:
-                before = start[moving] if j == 0 else samples[moving, j - 1]
-                bad = self.swept_unsafe(before, s, ts - 1, accel, steer)
-            else:
-                bad = pred.offroad(corners) | self.collide_rows(x, y, th, corners, ts, followed, moving)
-            ok[moving[bad]] = False
-            done[moving[~bad & goal.reached_many(ts, x, y, th, s[:, 3])]] = True
+            samp, st, fr = roll(live, j0, j1)
+            ok[live[~fr]] = False
+            new = (st >= 0) & (stop[live] == n_steps)
+            stop[live[new]] = j0 + st[new]
+            before = last[live]
+            last[live] = samp[:, -1]
+            pos[live] = np.arange(len(live))
+            for j in range(j0, j1):
+                ts = time_step + j + 1
+                moving = np.flatnonzero(ok & ~done & (stop >= j))  # the sample at which it stops is still checked
+                if len(moving) == 0:
+                    checking = False
+                    break
+                if ts > self.last_step:  # beyond the obstacle table: not known to be safe
+                    ok[moving] = False
+                    checking = False
+                    break
+                at = pos[moving]
+                s = samp[at, j - j0]
+                x, y, th = (np.ascontiguousarray(s[:, c_]) for c_ in (0, 1, 4))
+                corners = pred.corners(x, y, th)
+                if self.continuous:
+                    prev = before[at] if j == j0 else samp[at, j - j0 - 1]
+                    bad = self.swept_unsafe(prev, s, ts - 1, accel, steer)
+                else:
+                    bad = pred.offroad(corners) | self.collide_rows(x, y, th, corners, ts, followed, moving)
+                ok[moving[bad]] = False
+                done[moving[~bad & goal.reached_many(ts, x, y, th, s[:, 3])]] = True
+            j0 = j1
         rest = np.flatnonzero(ok & ~done)
         if len(rest):
-            last = samples[rest, -1]
-            x, y, th = (np.ascontiguousarray(last[:, c]) for c in (0, 1, 4))
+            final = last[rest]
+            x, y, th = (np.ascontiguousarray(final[:, c_]) for c_ in (0, 1, 4))
             corners = pred.corners(x, y, th)
             first_still = time_step + stop[rest] + 2  # the first step after the stopping sample
             v0 = np.zeros(len(rest))
@@ -510,6 +597,15 @@ class FailSafe:
                     return Manoeuvre(int(time_step), samples[c, : int(stop[c]) + 1], bool(ok[c]), name)
         samples, stop, _ = self.rollout(real)
         return Manoeuvre(int(time_step), samples[0, : int(stop[0]) + 1], False, "brake")
+
+
+def _restrict(idx: np.ndarray, lane: np.ndarray, rows: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (state, lane) pairs of ``n`` states restricted to the states ``rows`` (increasing), their state
+    indices renumbered to positions in ``rows``: what :meth:`LaneSet.candidates` gives on those states alone."""
+    pos = np.full(n, -1, dtype=np.int64)
+    pos[rows] = np.arange(len(rows))
+    keep = pos[idx] >= 0
+    return pos[idx[keep]], lane[keep]
 
 
 @dataclass(frozen=True, eq=False)

@@ -169,7 +169,9 @@ def test_retry_schedules_are_reported_and_keep_the_first_plan(tmp_path):
                                                                   retry_overrides=((("hard_brake", 9.0),),)))
     assert plan.verdict == SAFE_NO_GOAL
     assert plan.options.early_depth == 0.0 and plan.options.horizon == 3  # the first plan is the one reported
-    assert "4 guidance schedule(s) tried" in plan.notes[0]  # two schedules, one period longer, an override
+    # the first plan's options with the richer stages (its stages brake hard for the wall), two schedules, one
+    # period longer, an override
+    assert plan.richer_skipped > 0 and "5 guidance schedule(s) tried" in plan.notes[0]
     assert plan.states[:, 0].max() + task.ego.vehicle.length / 2 < 59.5  # each plan is safe on its own
     single = plan_receding(task, route=route, ropts=RecedingOptions(retry_schedules=(), retry_horizons=(),
                                                                      retry_overrides=()))
@@ -184,7 +186,8 @@ def test_retries_are_bounded_by_explored_states_not_by_the_clock(tmp_path):
     assert not any("guidance schedule(s) tried" in n for n in none.notes)  # the first plan's states used it up
     every = plan_receding(task, route=route, ropts=RecedingOptions(retry_time=None))
     ro = RecedingOptions()
-    n = 1 + len(ro.retry_schedules) + len(ro.retry_horizons) + len(ro.retry_overrides)  # 8 by default
+    # the first plan, the same with the richer stages, the schedules, horizons and overrides: 9 by default
+    n = 2 + len(ro.retry_schedules) + len(ro.retry_horizons) + len(ro.retry_overrides)
     assert f"{n} guidance schedule(s) tried" in every.notes[0]
     assert np.array_equal(none.states, every.states)
 
@@ -293,7 +296,7 @@ def test_retries_the_clock_cuts_short_are_reported(tmp_path, monkeypatch):
 
     monkeypatch.setattr(receding, "_plan_once", retry_out_of_time)
     cut = plan_receding(task, route=route, ropts=RecedingOptions(**few))
-    assert len(calls) == 2 and cut.verdict == SAFE_NO_GOAL and cut.limited_by == "time limit"
+    assert len(calls) == 3 and cut.verdict == SAFE_NO_GOAL and cut.limited_by == "time limit"  # and the richer
     assert "cut short by the time limit" in cut.notes[0]
 
 
@@ -340,7 +343,7 @@ def test_retries_reuse_the_stage_games_an_earlier_plan_solved(tmp_path, monkeypa
     explored.clear()
     monkeypatch.setattr(receding._StageCache, "get", lambda self, key: None)
     alone = plan_receding(task, route=route, ropts=ropts)
-    assert "2 guidance schedule(s) tried" in shared.notes[0] and shared.notes == alone.notes
+    assert "3 guidance schedule(s) tried" in shared.notes[0] and shared.notes == alone.notes  # and the richer
     assert np.array_equal(shared.states, alone.states) and shared.verdict == alone.verdict
     assert n_shared < len(explored)  # the retries' first stages (at least) were not explored again
 

@@ -80,3 +80,26 @@ def test_the_richer_action_set_refines_the_accelerations_and_steering(tmp_path):
     # at a speed where level 0 already has the preset's rate, the fine set keeps level 0's rates
     slow = _stage_options(opts, task, 1.0, ro, fine=True)
     assert {r for r, _ in slow.inputs} == {r for r, _ in (_stage_options(opts, task, 1.0, ro) or opts).inputs}
+
+
+def test_the_richer_stages_wait_for_a_plan_that_misses_the_goal(tmp_path):
+    """By default the first plan has no richer stage; the bend's first plan misses the goal, and the plan after
+    it, with the first plan's options and the richer stages, reaches it (its note says so).  ``richer_first``
+    plays them in the first plan already."""
+    path = _bend(tmp_path)
+    task = load_task(path)
+    route = route_for_file(path, task=task)
+    options, _ = plan_options()
+    plan = plan_receding(task, options, route, RecedingOptions(**ONCE))
+    assert plan.verdict == GOAL_REACHED
+    assert any(st.steering_level == RICHER for st in plan.stages)
+    assert any("retry 1 of 1 (richer_on_brake=True) reached the goal" in n for n in plan.notes), plan.notes
+    first = plan_receding(task, options, route, RecedingOptions(richer_first=True, **ONCE))
+    assert first.verdict == GOAL_REACHED and not any("retry" in n for n in first.notes)
+    assert np.array_equal(first.states, plan.states)
+    # a plan that reaches the goal without them plays none: the bend taken slowly, with time to spare
+    easy = curve_road(tmp_path / "easy.xml", radius=6.0, angle=np.pi / 2, v0=4.0, goal_steps=(40, 200))
+    task = load_task(easy)
+    plan = plan_receding(task, options, route_for_file(easy, task=task), RecedingOptions(**ONCE))
+    assert plan.verdict == GOAL_REACHED and not any(st.steering_level == RICHER for st in plan.stages)
+    assert not any("retry" in n for n in plan.notes), plan.notes

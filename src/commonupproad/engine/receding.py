@@ -78,6 +78,10 @@ class RecedingOptions:
     #: (the steering rates of escalation level 1 and the midpoints between the accelerations, see
     #: ``_stage_options``); its best run is committed when it costs less.  False: never
     richer_on_brake: bool = True
+    #: the first plan plays the richer stages too; False: only the plans after a first plan that missed the
+    #: goal (the first of them with the first plan's own options): a plan that reaches the goal without them
+    #: does not pay for them
+    richer_first: bool = False
     #: the richer stages of one plan explore at most this many states together (a richer stage that would need
     #: more is given up, the default stage's run stays): a richer game grows with the cube of its actions, and on
     #: a long route with many bends its stages would dominate the plan's time (a bound on states, not seconds:
@@ -222,6 +226,9 @@ class RecedingPlan:
     #: one did: a plan stopped by it, or retries it cut short (the same task may then plan differently on
     #: a faster or less loaded machine); None: the plan does not depend on the machine's speed
     limited_by: Optional[str] = None
+    #: stages whose best run started with the hardest brake, not solved again with the richer action set because
+    #: the plan had it off (``richer_on_brake`` False, or the first plan when ``richer_first`` is False)
+    richer_skipped: int = 0
 
     @property
     def safe(self) -> bool:
@@ -564,6 +571,9 @@ def plan_receding(task: PlanningTask, options: Optional[GameOptions] = None, rou
         retries = retries + overrides
     first_ropts = ropts if lead is None else dataclasses.replace(
         ropts, **lead, retry_schedules=(), retry_horizons=(), retry_overrides=()).validate()
+    richer_later = ropts.richer_on_brake and not ropts.richer_first
+    if richer_later:  # the richer stages only once a plan has missed the goal
+        first_ropts = dataclasses.replace(first_ropts, richer_on_brake=False)
     solved = _StageCache()  # stage games a retry meets again (same state, step and options) are not redone
     first = _plan_once(task, options, route, first_ropts, start, budget, solved)
     if lead is not None:
@@ -573,6 +583,8 @@ def plan_receding(task: PlanningTask, options: Optional[GameOptions] = None, rou
     guided = any(s.kind in (PLANNED, GOAL) for s in first.stages)  # else the guidance changed nothing
     if first.verdict in (GOAL_REACHED, PLAN_INCONCLUSIVE) or not ropts.failsafe or not guided:
         return _under_rule(first, ropts)
+    if richer_later and first.richer_skipped:  # first, the same plan with the richer stages it went without
+        retries = [dict(lead or {}, richer_on_brake=True)] + retries
     tried = 1
     limited_by = None  # a retry the clock cut short or stopped might have reached the goal
     for change in retries:
@@ -667,6 +679,7 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
     pending = None  # (game, qstates, actions, first period index) of the last stage's uncommitted rest
     fallbacks = 0
     richer_left = ropts.richer_states  # states the plan's richer stages may still explore
+    richer_skipped = 0
     verdict = None
     goal_ts = None
     stopped_by = None
@@ -829,7 +842,9 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
                              f"({graph.stats.states} states)")
                 break
             qs, acts, goal_period = _follow(graph, allowed, best)
-            if ropts.richer_on_brake and richer_left > 0 and goal_period is None and acts and \
+            if not ropts.richer_on_brake and goal_period is None and acts and _hardest_brake(game, acts[0]):
+                richer_skipped += 1
+            elif ropts.richer_on_brake and richer_left > 0 and goal_period is None and acts and \
                     _hardest_brake(game, acts[0]):
                 richer, used = _richer_stage(task, options, ropts, route, base, q, ts, h, states[-1], budget,
                                              solved, failsafe, cost, richer_left)
@@ -884,7 +899,8 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
     return RecedingPlan(verdict, arr_steps, arr_states, goal_ts, tuple(stages), tuple(notes),
                         time.perf_counter() - start, ropts, route, fallbacks, brake, stopped_by=stopped_by,
                         explanation=explanation,
-                        limited_by=stopped_by if stopped_by in ("time limit", "memory budget") else None)
+                        limited_by=stopped_by if stopped_by in ("time limit", "memory budget") else None,
+                        richer_skipped=richer_skipped)
 
 
 def _explain(failsafe: FailSafe, real: np.ndarray, ts: int, tried: list, ropts: RecedingOptions,

@@ -154,6 +154,30 @@ def test_out_under_a_regular_file(tmp_path):
     assert blocker.read_text() == "not a directory"
 
 
+def test_a_refused_out_is_refused_before_any_other_work(tmp_path, monkeypatch, capsys):
+    """--out naming a file, or a folder holding another run's files, is one line and exit 2 before the checker's
+    process starts or the scenario is read."""
+    import commonupproad.cli as cli_module
+    import commonupproad.planning as planning
+
+    def never(*args, **kwargs):
+        raise AssertionError("work started before --out was checked")
+
+    monkeypatch.setattr(cli_module, "_start_checker", never)
+    monkeypatch.setattr(planning, "load_inputs", never)
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("keep me")
+    previous = tmp_path / "previous"
+    previous.mkdir()
+    (previous / "report.json").write_text("{}")
+    for out, words in ((blocker, "not a directory"), (previous, "holds the files of another run")):
+        with pytest.raises(SystemExit) as exit_:
+            cli_module.main(["plan", str(tmp_path / "missing.xml"), "--out", str(out)])
+        err = capsys.readouterr().err.strip()
+        assert exit_.value.code == 2 and words in err and len(err.splitlines()) == 1, err
+    assert blocker.read_text() == "keep me" and (previous / "report.json").read_text() == "{}"
+
+
 def test_out_is_a_regular_file(tmp_path):
     blocker = tmp_path / "file.txt"
     blocker.write_text("keep me")

@@ -230,6 +230,9 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
          overwrite: bool = False, mp4: bool = False, fan: bool = False) -> int:
     """Find a safe plan on SCENARIO (or --demo) and write it back as CommonRoad files and a GIF."""
     started = _command_started()  # the time limit counts from here: loading and route planning included
+    from .outputs import OutputTransaction
+
+    OutputTransaction(out, overwrite=overwrite).check()  # a folder that would be refused: before any other work
     checker = None if no_validate else _start_checker()  # loads beside this process's imports
     from .engine.explore import Limits
     from .game.options import preset as make_preset
@@ -276,9 +279,6 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
     limits = Limits(max_states=state_budget, time_limit=time_limit, progress=progress,
                     deadline=started + time_limit)
     if demo:  # options are valid, and the folder would not be refused: only now write anything
-        from .outputs import OutputTransaction
-
-        OutputTransaction(out, overwrite=overwrite).check()
         scenario = write_demo(name, prepare_output_dir(out))
     from .progress import Progress
 

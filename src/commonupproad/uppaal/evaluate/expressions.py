@@ -38,7 +38,7 @@ def copy_code(t: VT, code: str) -> str:
 
 @dataclass
 class Sym:
-    """A name in scope. kinds: const gvar local boxed sref func type chan."""
+    """A name in scope. kinds: const gvar local boxed sref func chan inline (types are the checker's)."""
 
     kind: str
     py: str = ""
@@ -231,8 +231,6 @@ class ExprCompiler:
             return R(s.py, s.t, atom=True)
         if s.kind == "func":
             err(e, f"function '{name}' used as a value")
-        if s.kind == "type":
-            err(e, f"type '{name}' used as a value")
         err(e, f"'{name}' ({s.kind}) cannot be evaluated")
 
     def index_key(self, idx: R, n: int, node) -> str:
@@ -542,7 +540,7 @@ class ExprCompiler:
             s = scope.lookup(e.value)
             if s is None:
                 err(e, f"unknown identifier '{e.value}'")
-            if s.kind in ("func", "type", "chan"):
+            if s.kind in ("func", "chan"):
                 err(e, f"'{e.value}' is not a variable")
             if (s.kind == "const" or s.t.const) and not allow_const:
                 err(e, f"cannot assign to the constant '{e.value}'")

@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from commonupproad.uppaal.evaluate.runtime import copy_value
-from commonupproad.uppaal.verify.effects import INSPECTED, Hidden, HiddenRead, MoveEffects, apply_effect
+from commonupproad.uppaal.verify.effects import INSPECTED, Hidden, HiddenRead, MoveEffects, successor_function
 
 BINARY = [operator.add, operator.sub, operator.mul, operator.truediv, operator.floordiv, operator.mod,
           operator.pow, operator.and_, operator.or_, operator.xor, operator.lshift, operator.rshift,
@@ -75,11 +75,34 @@ def test_effects_are_learned_from_the_leaves_a_move_inspects():
     class Learning(MoveEffects):
         WARMUP = 0
 
-    m = Learning((1, 2, 3, 4), lambda: (load, read), run, load)
+    m = Learning((1, 2, 3, 4), (1,), lambda: (load, read), run, load)
     for s in [(0, 5, 6, 1, 0), (0, 8, 9, 1, 7), (0, 2, 2, 0, 3), (0, 1, 1, 0, 0), (0, 5, 6, 1, 0)]:
         e = m.effect(s)
         load(s)
         run()
-        assert apply_effect(s, (1,), e) == (1,) + read()
+        assert e(s) == (1,) + read()
     assert m.visible == (3,)
     assert len(m.table) == 2 and m.reused == 3
+
+
+@given(st.lists(st.integers(-9, 9), min_size=1, max_size=12), st.data())
+def test_successor_functions_set_and_move_leaves(state, data):
+    """The generated successor of a learned effect against setting and moving leaves one by one."""
+    n = data.draw(st.integers(0, min(3, len(state))))
+    locs = tuple(data.draw(st.lists(st.integers(0, 4), min_size=n, max_size=n)))
+    positions = list(range(n, len(state)))
+    changed = data.draw(st.lists(st.sampled_from(positions), unique=True)) if positions else []
+    consts, moves = [], []
+    for p in changed:
+        if data.draw(st.booleans()):
+            consts.append((p, data.draw(st.one_of(st.integers(), st.booleans(), st.floats(allow_nan=False)))))
+        else:
+            moves.append((p, data.draw(st.sampled_from(positions))))
+    want = list(state)
+    want[:n] = locs
+    for p, v in consts:
+        want[p] = v
+    for p, q in moves:
+        want[p] = state[q]
+    got = successor_function(locs, consts, moves)(tuple(state))
+    assert got == tuple(want) and [type(x) for x in got] == [type(x) for x in want]

@@ -90,7 +90,7 @@ class MoveEffects:
     loads the real state into the namespace again.
     """
 
-    __slots__ = ("leaves", "visible", "key", "table", "load", "read", "run", "restore", "on", "uses",
+    __slots__ = ("leaves", "locs", "visible", "key", "table", "load", "read", "run", "restore", "on", "uses",
                  "reused")
 
     #: uses of the move's code before its effects are learned (a short search never pays for learning)
@@ -102,8 +102,9 @@ class MoveEffects:
     #: the most effects kept per move
     LIMIT = 50_000
 
-    def __init__(self, leaves: tuple, probes: Callable, run: Callable, restore: Callable):
+    def __init__(self, leaves: tuple, locs: tuple, probes: Callable, run: Callable, restore: Callable):
         self.leaves = leaves
+        self.locs = locs  # the target's locations
         self.visible: tuple = ()
         self.key = _key_of(())
         self.table: dict = {}
@@ -115,15 +116,18 @@ class MoveEffects:
         self.reused = 0
 
     def effect(self, state: tuple):
-        """The effect of the move on ``state``: ``(constants, moves)`` (position -> value, position ->
-        position it takes its leaf from), ``None`` when an invariant fails, or ``_MISS`` when it cannot
-        be said (the caller then runs the move's code)."""
+        """The effect of the move on ``state``: a function of the state giving its successor (generated
+        by :func:`successor_function` once the effect is reused), ``None`` when an invariant fails, or
+        ``_MISS`` when it cannot be said (the caller then runs the move's code)."""
         self.uses += 1
         if self.uses <= self.WARMUP:
             return _MISS
-        e = self.table.get(self.key(state), _MISS)
+        key = self.key(state)
+        e = self.table.get(key, _MISS)
         if e is not _MISS:
             self.reused += 1
+            if type(e) is tuple:  # reused for the first time: generate its function
+                e = self.table[key] = successor_function(self.locs, *e)
             return e
         if self.uses >= self.TRIAL + self.WARMUP and 2 * self.reused < self.uses - self.WARMUP or \
                 len(self.table) >= self.LIMIT:
@@ -173,7 +177,8 @@ class MoveEffects:
                             moves.append((p, v.leaf))
                     elif p not in shown or type(v) is not type(state[p]) or v != state[p]:
                         consts.append((p, v))
-                e = (tuple(consts), tuple(moves))
+                self.table[self.key(state)] = (consts, moves)
+                return lambda s, _l=self.locs: apply_effect(s, _l, consts, moves)
             self.table[self.key(state)] = e
             return e
 
@@ -188,16 +193,40 @@ def _empty(state):
     return ()
 
 
-def apply_effect(state: tuple, locs: tuple, effect) -> tuple:
-    """The successor of ``state`` with locations ``locs`` under a learned effect (not None)."""
+def apply_effect(state: tuple, locs: tuple, consts: list, moves: list) -> tuple:
+    """What :func:`successor_function` gives, without generating code (an effect used once)."""
     out = list(state)
     out[:len(locs)] = locs
-    consts, moves = effect
     for p, v in consts:
         out[p] = v
     for p, q in moves:
         out[p] = state[q]
     return tuple(out)
+
+
+def successor_function(locs: tuple, consts: list, moves: list) -> Callable:
+    """The successor of a state with locations ``locs``, the leaves at the positions of ``consts`` set to
+    their values and those of ``moves`` taken from the positions given (the other leaves as they are),
+    as one generated function of the state: unchanged runs of leaves are slices."""
+    n = len(locs)
+    change = {p: f"_C{k}" for k, (p, _) in enumerate(consts)}
+    change.update((p, f"_S[{q}]") for p, q in moves)
+    pieces, run, prev = ["_L"], [], n
+    for p in sorted(change):
+        if p > prev:
+            if run:
+                pieces.append("(" + "".join(x + ", " for x in run) + ")")
+                run = []
+            pieces.append(f"_S[{prev}:{p}]")
+        run.append(change[p])
+        prev = p + 1
+    if run:
+        pieces.append("(" + "".join(x + ", " for x in run) + ")")
+    pieces.append(f"_S[{prev}:]")
+    ns = {"_L": tuple(locs)}
+    ns.update((f"_C{k}", v) for k, (_, v) in enumerate(consts))
+    exec(compile(f"def _successor(_S):\n    return {' + '.join(pieces)}\n", "<uppaal learned effect>", "exec"), ns)
+    return ns["_successor"]
 
 
 MISS = _MISS

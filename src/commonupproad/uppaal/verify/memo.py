@@ -14,6 +14,7 @@ from ..evaluate.expressions import Scope
 from .effects import INSPECTED, HiddenRead
 
 LIMIT = 200_000  # stored results per function (the table is cleared when full)
+CHECK = 512  # stored results between two checks whether a kernel's results are worth storing
 
 
 def _freeze(v):
@@ -139,12 +140,14 @@ def _thaw_code(t, v: str, depth: int = 0) -> str:
     return v
 
 
-def _wrapper(fn, params):
+def _wrapper(fn, params, where: dict | None = None, py: str = ""):
     """A memoising wrapper with the generated function's calling convention, generated for the
     parameter types: the key holds every argument's value (and the current value of every reference,
     which the function may read); a hit writes the stored reference values back.  A key holding a
     hidden leaf (:mod:`.effects`, while a move's effect is learned) is not looked up: the function runs,
-    and only what its own code inspects counts."""
+    and only what its own code inspects counts.  A function that runs as a native kernel is called
+    directly (``where[py] = fn``) once fewer than half of its calls have been hits, checked every
+    :data:`CHECK` stored results: a kernel call costs about as much as a lookup and storing its result."""
     args, key, outs, back = [], [], [], []
     for k, (_, pt, ref) in enumerate(params):
         a = f"a{k}"
@@ -174,16 +177,21 @@ def _wrapper(fn, params):
         f"        _result = _fn({sig})",
         "        if len(_table) >= _LIMIT:",
         "            _table.clear()",
+        "        elif len(_table) & _CHECK == _CHECK and _mode is not None and _mode[0] == 1 and \\",
+        "                _hits[0] < len(_table):",
+        "            _ns[_py] = _fn",  # a kernel: cheaper than a lookup that mostly misses
         "        _table[_key] = (_freeze(_result) if type(_result) is list else _result, "
         f"({''.join(o + ', ' for o in outs)}))",
         "        return _result",
+        "    _hits[0] += 1",
         "    _result, _outs = _hit",
         *back,
         "    return _thaw(_result) if type(_result) is tuple else _result",
     ]) + "\n"
     table: dict = {}
     ns = {"_fn": fn, "_table": table, "_LIMIT": LIMIT, "_freeze": _freeze, "_thaw": _thaw,
-          "_HiddenRead": HiddenRead, "_INSPECTED": INSPECTED}
+          "_HiddenRead": HiddenRead, "_INSPECTED": INSPECTED, "_hits": [0], "_CHECK": CHECK - 1,
+          "_mode": getattr(fn, "mode", None), "_ns": where if where is not None else {}, "_py": py}
     exec(compile(src, f"<uppaal memo {getattr(fn, '__name__', 'function')}>", "exec"), ns)
     call = ns["_memo_call"]
     call.__wrapped__ = fn
@@ -227,7 +235,7 @@ def memoise(ns: dict, scopes: list[Scope]) -> list[str]:
     Returns the python names wrapped."""
     pure, entries = _entries(scopes)
     for py in entries:
-        ns[py] = _wrapper(ns[py], pure[py].params)
+        ns[py] = _wrapper(ns[py], pure[py].params, ns, py)
     return entries
 
 

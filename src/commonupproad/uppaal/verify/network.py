@@ -37,7 +37,7 @@ from ..evaluate.expressions import Scope, Sym, declared
 from ..evaluate.runtime import EvaluationError
 from ..evaluate.values import VT, vt_of
 from ...errors import InputError
-from .effects import MISS, Hidden, MoveEffects, apply_effect, visible_float
+from .effects import MISS, Hidden, MoveEffects, visible_float
 
 CMP = ("<", "<=", ">", ">=", "==", "!=")
 
@@ -141,6 +141,7 @@ class Network:
         self.cost = None  # (python name of a hybrid clock, rate functions per (process, location)) or None
         self._plans: dict = {}  # location vector -> _Plan (False: the reference enumeration)
         self._var_fns: dict = {}  # state variable -> (load it from a state, read its leaves, first slot, end)
+        self._probe_fns: dict = {}  # state variable -> the same two where leaves may be hidden (.effects)
         self._var_src: dict = {}  # state variable -> (its line of _vunpack, the sources reading its leaves)
         self._clock_vars: frozenset = frozenset()  # the state variables with clock leaves (a delay changes them)
         self._touched: dict = {}  # label function -> frozenset of state variables it may touch, or None
@@ -169,12 +170,17 @@ class Network:
         for k, (py, a, b) in enumerate(spans):  # per variable: load it from a state, read its leaves
             src += [f"def _vload{k}(_S):", f"    global {py}", unpack[k],
                     f"def _vread{k}():", "    return (" + "".join(f"{pack[i - self.nproc]}, " for i in range(a, b)) + ")"]
+            # the same where leaves may be hidden (learning a move's effect: see .effects)
+            src += [f"def _vpload{k}(_S):", f"    global {py}", unpack[k].replace("float(", "_vfloat("),
+                    f"def _vpread{k}():", "    return (" + "".join(
+                        f"{pack[i - self.nproc].replace('_clk(', '_vclk(')}, " for i in range(a, b)) + ")"]
         offset = self.nproc
         text = re.sub(r"@(\d+)@", lambda m: f"_S[{int(m.group(1)) + offset}]", "\n".join(src) + "\n")
         self.ns["_vfloat"], self.ns["_vclk"] = visible_float, _visible_clk
         exec(compile(text, "<uppaal network layout>", "exec"), self.ns)
         self._pack, self._unpack = self.ns["_vpack"], self.ns["_vunpack"]
         self._var_fns = {py: (self.ns[f"_vload{k}"], self.ns[f"_vread{k}"], a, b) for k, (py, a, b) in enumerate(spans)}
+        self._probe_fns = {py: (self.ns[f"_vpload{k}"], self.ns[f"_vpread{k}"]) for k, (py, _, _) in enumerate(spans)}
         self._clock_vars = frozenset(py for py, t, _ in variables if _has_clock(t))
         self._var_src = {py: (re.sub(r"@(\d+)@", lambda m: f"_S[{int(m.group(1)) + offset}]", unpack[k]),
                               [pack[i - self.nproc] for i in range(a, b)]) for k, (py, a, b) in enumerate(spans)}
@@ -294,29 +300,30 @@ class Network:
             self._partial[key] = fn
         return fn
 
-    def effects(self, names: Optional[frozenset], run) -> Optional["MoveEffects"]:
-        """The learned effects (:mod:`.effects`) of a move that may touch the variables ``names`` and
-        whose code ``run()`` runs its updates and says whether the target's invariants hold; None when
-        what it touches cannot be said."""
+    def effects(self, names: Optional[frozenset], locs: tuple, run) -> Optional["MoveEffects"]:
+        """The learned effects (:mod:`.effects`) of a move to the locations ``locs`` that may touch the
+        variables ``names`` and whose code ``run()`` runs its updates and says whether the target's
+        invariants hold; None when what it touches cannot be said."""
         if names is None:
             return None
         order = sorted(names, key=lambda py: self._var_fns[py][2])
         leaves = tuple(p for py in order for p in range(self._var_fns[py][2], self._var_fns[py][3]))
 
-        def probes(_names=names, _order=order):
-            key = ("probe", _names)
-            fns = self._partial.get(key)
-            if fns is None:
-                glob = [f"    global {', '.join(_order)}"] if _order else []
-                loads = [self._var_src[py][0].replace("float(", "_vfloat(") for py in _order]
-                reads = [x.replace("_clk(", "_vclk(") for py in _order for x in self._var_src[py][1]]
-                load = self._exec("\n".join(["def _vprobe(_S):"] + glob + (loads or ["    pass"])) + "\n",
-                                  "_vprobe")
-                read = self._exec("def _vshow():\n    return (" + "".join(f"{x}, " for x in reads) + ")\n",
-                                  "_vshow")
-                fns = self._partial[key] = (load, read)
-            return fns
-        return MoveEffects(leaves, probes, run, self._unpack)
+        def probes(_fns=tuple(self._probe_fns[py] for py in order)):
+            loads = tuple(f for f, _ in _fns)
+            reads = tuple(f for _, f in _fns)
+
+            def load(probe):
+                for f in loads:
+                    f(probe)
+
+            def read():
+                out = ()
+                for f in reads:
+                    out += f()
+                return out
+            return load, read
+        return MoveEffects(leaves, tuple(locs), probes, run, self._unpack)
 
     def _read_all(self, state: tuple) -> tuple:
         """Every leaf read from the namespace (a partial read's signature)."""
@@ -540,7 +547,7 @@ class _Plan:
             read = net._read_all if touched is None else net.partial_read(touched, self.compiled)
             learned = self.learned.get((failed, len(out)))
             if learned is None:
-                learned = self.learned[(failed, len(out))] = net.effects(touched, _runner(updates, invs))
+                learned = self.learned[(failed, len(out))] = net.effects(touched, new, _runner(updates, invs))
             out.append((move, tuple(new), tuple(updates), tuple(invs), any(e.controllable for _, e, _ in move),
                         load, read, learned))
         t = self.delay_touched
@@ -548,7 +555,7 @@ class _Plan:
             net.partial_load(t, self.compiled), net.partial_read(t, self.compiled))
         learned = self.learned.get((failed, None))
         if learned is None and self.delay_ok and not urgent_sync:
-            learned = self.learned[(failed, None)] = net.effects(t, _delay_runner(net, self.delay_invariants))
+            learned = self.learned[(failed, None)] = net.effects(t, self.locs, _delay_runner(net, self.delay_invariants))
         return tuple(out), urgent_sync, delay + (learned,)
 
     def successors(self, net: "Network", state: tuple) -> list:
@@ -580,7 +587,7 @@ class _Plan:
                 effect = learned.effect(state)
                 if effect is not MISS:
                     if effect is not None:
-                        out.append((apply_effect(state, new, effect), ctrl, move, None))
+                        out.append((effect(state), ctrl, move, None))
                     continue
             if load is not None:
                 load(state)
@@ -607,7 +614,7 @@ class _Plan:
                 effect = delay_learned.effect(state)
                 if effect is not MISS:
                     if effect is not None:
-                        out.append((apply_effect(state, self.locs, effect), True, None, None))
+                        out.append((effect(state), True, None, None))
                     return out
             if delay_load is not None:
                 delay_load(state)

@@ -281,10 +281,14 @@ def test_each_instance_is_typed_with_its_arguments(tmp_path):
     net = build_network(nta("", tm, "P1 = P(2); P2 = P(3);\nsystem P1, P2;"))
     assert (net.var_types["T0_a"].size, net.var_types["T1_a"].size) == (2, 3)
     assert (net.var_types["T0_k"].hi, net.var_types["T1_k"].hi) == (2, 3)
+    sizes = [next(d.declared.size for d in p.typed.declarations if d.name == "a") for p in net.processes]
+    assert sizes == [2, 3]  # each process keeps the trees typed for it
     m = tmp_path / "m.xml"
     m.write_text(nta("", tm, "P1 = P(2); P2 = P(3);\nsystem P1, P2;"))
     rs = Verifier(m).run(read_queries(None, ["E<> P2.k == 3 && P2.a[2] == 3", "A[] P1.k <= 2"]))
     assert [r.verdict for r in rs] == ["satisfied", "satisfied"]
+    shadow = nta("const int N = 9;", tm, "P1 = P(2);\nsystem P1;")  # the parameter N hides the global N
+    assert build_network(shadow).var_types["T0_a"].size == 2
     over = template("P", params="const int N", decl="int[0,N] k;", trans=edge(assignment="k = N + 1"))
     m.write_text(nta("", over, "P1 = P(2);\nsystem P1;"))
     with pytest.raises(VerificationAborted, match=r"value 3 out of range \[0,2\]"):

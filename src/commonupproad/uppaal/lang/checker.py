@@ -146,9 +146,10 @@ def check_property(model: CheckedModel, e: Expr) -> list:
 
 
 def types_name_locals(template: CheckedTemplate, scope: Scope) -> bool:
-    """Whether a type written in ``template`` (an integer range, an array or scalar size) names something not
-    declared in ``scope`` (the global scope): a parameter or a local constant, whose value an instance
-    gives.  If not, every instance has the types the template was checked with."""
+    """Whether a type written in ``template`` (an integer range, an array or scalar size) names one of the
+    template's own names (a parameter or a local constant, whose value an instance gives) or anything
+    not declared in ``scope`` (the global scope).  If not, every instance has the types the template was
+    checked with."""
     stack = [list(template.parameters), list(template.declarations), [lb[2] for lb in template.labels]]
     while stack:
         n = stack.pop()
@@ -157,7 +158,7 @@ def types_name_locals(template: CheckedTemplate, scope: Scope) -> bool:
         elif isinstance(n, (TypeSpec, Dim)):
             sizes = [n.expr] if isinstance(n, Dim) else [*(n.range or ()), n.size]
             for e in iter_exprs([x for x in sizes if x is not None]):
-                if e.kind == "id" and scope.lookup(e.value) is None:
+                if e.kind == "id" and (e.value in template.scope.symbols or scope.lookup(e.value) is None):
                     return True
             stack.extend(getattr(n, f.name) for f in dataclasses.fields(n) if f.name not in ("range", "size", "expr"))
         elif isinstance(n, (Expr, Stmt, VarDecl, TypedefDecl, FuncDecl)):

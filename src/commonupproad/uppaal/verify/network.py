@@ -89,6 +89,8 @@ class Process:
     init: int
     edges: list  # per source location: list[Edge]
     scope: Scope = None
+    #: the template's trees as the checker typed them for this process (lang.checker.CheckedTemplate)
+    typed: object = None
 
     def location_index(self, name: str) -> int:
         for i, loc in enumerate(self.locations):
@@ -944,7 +946,7 @@ class _Builder:
             self.refuse(f"template {tm.name}: {e.message}", tm.declaration_origin, e.line, e.col)
         self._collect_vars(scope, f"{name}.", variables, own=(f"P{k}_", f"T{k}_"))
         labels = {(eid, kind): tree for eid, kind, tree in typed.labels}
-        proc = Process(name, tm.name, [], 0, [], scope)
+        proc = Process(name, tm.name, [], 0, [], scope, typed)
         self._proc_name = name
         ids = {}
         for i, loc in enumerate(tm.locations):

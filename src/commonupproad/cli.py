@@ -94,6 +94,18 @@ def _command_started() -> float:
     return now - age if 0.0 <= age < 3600.0 else now
 
 
+def _remove_written(paths: list[Path]) -> None:
+    """Remove the files (and then the folders, when empty) a command wrote before a run that did not end."""
+    for path in paths:
+        try:
+            if path.is_dir():
+                path.rmdir()
+            else:
+                path.unlink()
+        except OSError:
+            pass
+
+
 def _start_checker():
     """The drivability checker loading in a forked process from the command's first moment (its imports take
     about as long as the command's own, on the other CPU), or None where no process can be forked.  It ends
@@ -278,15 +290,25 @@ def plan(scenario: Optional[Path], demo: bool, demo_name: Optional[str], out: Pa
                                      brake=brake, time_limit=time_limit, rear_end=rear_end)
     limits = Limits(max_states=state_budget, time_limit=time_limit, progress=progress,
                     deadline=started + time_limit)
+    written: list[Path] = []  # what the demo wrote before the run: removed again when the run does not end
     if demo:  # options are valid, and the folder would not be refused: only now write anything
+        if not out.exists():
+            written.append(out)
+        before = set(out.iterdir()) if out.is_dir() else set()
         scenario = write_demo(name, prepare_output_dir(out))
+        if scenario not in before:
+            written.insert(0, scenario)
     from .progress import Progress
 
-    with Progress.for_cli(quiet, total=4 + (not no_validate) + (not no_gif) + (not no_plots)) as phases:
-        report = run_plan(scenario, out, planning_problem, options, limits, gif=not no_gif,
-                          validate=not no_validate, plots=not no_plots, planner=planner, receding=receding,
-                          progress=phases, overwrite=overwrite, mp4=mp4, fan=fan, checker=checker)
-        phases.finish(report.seconds.get("total"))
+    try:
+        with Progress.for_cli(quiet, total=4 + (not no_validate) + (not no_gif) + (not no_plots)) as phases:
+            report = run_plan(scenario, out, planning_problem, options, limits, gif=not no_gif,
+                              validate=not no_validate, plots=not no_plots, planner=planner, receding=receding,
+                              progress=phases, overwrite=overwrite, mp4=mp4, fan=fan, checker=checker)
+            phases.finish(report.seconds.get("total"))
+    except BaseException:  # interrupted or failed: the folder is left as it was, the demo's scenario included
+        _remove_written(written)
+        raise
     click.echo(report.to_json() if as_json else report.to_text())
     return report.exit_code
 
@@ -590,7 +612,11 @@ def _main(argv: Optional[list[str]] = None) -> None:
     args = sys.argv[1:] if argv is None else argv
     debug = "--debug" in args
     try:
-        rv = cli.main(args=args, prog_name="commonupproad", standalone_mode=False)
+        if os.environ.get("_COMMONUPPROAD_COMPLETE"):  # shell completion: click's own entry point
+            rv = cli.main(args=args, prog_name="commonupproad", standalone_mode=False)
+        else:  # not through cli.main, which echoes an empty line to stderr on Ctrl-C before its Abort
+            with cli.make_context("commonupproad", list(args)) as ctx:
+                rv = cli.invoke(ctx)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
     except click.ClickException as exc:

@@ -73,9 +73,30 @@ def test_command_line_exits_3(monkeypatch):
     def reported(*args, **kwargs):
         raise _reported_by_c_extension()
 
-    monkeypatch.setattr(cli.cli, "main", reported)
+    monkeypatch.setattr(cli.cli, "invoke", reported)
     err = io.StringIO()
     with contextlib.redirect_stderr(err), pytest.raises(SystemExit) as exit_info:
         cli.main(["plan", "--demo"])
     assert exit_info.value.code == 3
-    assert err.getvalue().strip() == "interrupted: inconclusive"
+    assert err.getvalue() == "interrupted: inconclusive\n"  # one line, no empty one before it
+
+
+def test_an_interrupted_demo_leaves_the_folder_as_it_was(monkeypatch, tmp_path):
+    """``plan --demo`` writes the demo's scenario before planning; interrupted, the run removes it again (and the
+    folder, when the run made it): the folder is as it was."""
+    from commonupproad import cli, planning
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(planning, "run_plan", interrupted)
+    fresh = tmp_path / "fresh"
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    (kept / "notes.txt").write_text("mine")
+    for out in (fresh, kept):
+        with contextlib.redirect_stderr(io.StringIO()), pytest.raises(SystemExit) as exit_info:
+            cli.main(["plan", "--demo", "--out", str(out), "--no-validate"])
+        assert exit_info.value.code == 3
+    assert not fresh.exists()
+    assert sorted(p.name for p in kept.iterdir()) == ["notes.txt"] and (kept / "notes.txt").read_text() == "mine"

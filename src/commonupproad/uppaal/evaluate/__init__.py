@@ -5,9 +5,11 @@
 >>> ev.call("collide"), ev.call("step", 3), ev.eval("x + 2 * y > 3")
 >>> s = ev.snapshot(); ...; ev.restore(s)           # or ev.copy()
 
-Declarations are parsed by :mod:`commonupproad.uppaal.lang`'s parser and compiled once, per
+Declarations and expressions are parsed and typed by :mod:`commonupproad.uppaal.lang`'s checker
+(its first error is the evaluator's, at line:col) and the typed trees are compiled once, per
 declaration, into Python functions (one ``def`` per UPPAAL function, variables as module globals of
-a private namespace). Semantics, as UPPAAL documents them:
+a private namespace): every type, range and shape is the checker's.  Semantics, as UPPAAL documents
+them:
 
 * ``int`` is int[-32768,32767]; ``int[lo,hi]``, ``int8_t`` ... ``int32_t`` as declared; every store
   into a variable (assignment, initialiser, ++/--, parameter) outside its range is an error
@@ -21,7 +23,8 @@ a private namespace). Semantics, as UPPAAL documents them:
   (``1.0/0`` is inf, ``sqrt(-1)`` NaN, ``round`` halves away from zero, ``fint`` truncates and
   fails beyond 32 bits); int operands are promoted; storing a double into an int is rejected.
 * arrays and structs have value semantics (assignment and value parameters copy); ``&``
-  parameters alias; out-of-bounds indices are errors; ``meta`` is accepted, ``scalar``, strings
+  parameters alias; out-of-bounds indices are errors when evaluated (a constant index in code that
+  never runs is none); ``meta`` is accepted, ``scalar``, strings
   and the ``random*`` functions are rejected; ``min``/``max`` of two numbers are accepted as an
   extension; recursion is allowed (Python's stack depth is the limit).
 

@@ -155,3 +155,30 @@ def test_no_safe_plan_names_the_obstacle_and_what_was_tried(tmp_path):
     follower = task.dynamic_obstacles[0].id
     assert hit["manoeuvre"] == "brake" and f"obstacle {follower}" in hit["what"] and hit["time_step"] > 0
     assert f"obstacle {follower}" in e["summary"] and e["summary"] in plan.notes
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 40))
+def test_lanes_aligned_kernel_matches_the_reference(seed, n):
+    """The kernel behind LaneSet.candidates gives LaneSet._aligned's verdict for every (state, lane) pair: lanes
+    of random wiggly polylines, states anywhere near them with any heading."""
+    from commonupproad.engine._failsafe_kernels import lanes_aligned
+
+    rng = np.random.default_rng(seed)
+    lines = []
+    for _ in range(int(rng.integers(1, 5))):
+        m = int(rng.integers(2, 60))
+        heading = np.cumsum(rng.normal(0.0, 0.3, m))
+        pts = np.cumsum(np.column_stack([np.cos(heading), np.sin(heading)]), axis=0) + rng.uniform(-20, 20, 2)
+        lines.append(pts)
+    offsets = np.concatenate([[0], np.cumsum([len(p) for p in lines])]).astype(np.int64)
+    points = np.ascontiguousarray(np.vstack(lines))
+    lanes = LaneSet(points, offsets, np.arange(len(lines)), (), tuple((k,) for k in range(len(lines))),
+                    tuple(() for _ in lines))
+    real = np.column_stack([rng.uniform(-40, 40, n), rng.uniform(-40, 40, n), np.zeros(n), np.ones(n),
+                            rng.uniform(-np.pi, np.pi, n)])
+    state = rng.integers(0, n, 3 * n).astype(np.int64)
+    lane = rng.integers(-1, len(lines), 3 * n).astype(np.int64)
+    got = lanes_aligned(real, state, lane, offsets, points)
+    want = [lanes._aligned((int(l),) if l >= 0 else (), real[i]) for i, l in zip(state, lane)]
+    assert got.tolist() == want

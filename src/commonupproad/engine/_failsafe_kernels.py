@@ -405,6 +405,29 @@ def follow_chunk(rear, vertex, time_step, lane, lane_pts, lane_off, lane_arc, la
 
 
 @njit(cache=True)
+def lanes_aligned(real, state, lane, lane_off, lane_pts):
+    """bool (H,): whether the polyline ``lane[h]`` (-1: none, False) runs within 45 degrees of the heading of the
+    state ``real[state[h]]`` (N, 5) at its segment from the vertex nearest the state's centre (the last segment
+    when that is the last vertex)."""
+    out = np.zeros(state.shape[0], dtype=np.bool_)
+    limit = math.sqrt(0.5)
+    for h in range(state.shape[0]):
+        ln = lane[h]
+        if ln < 0:
+            continue
+        a, b = lane_off[ln], lane_off[ln + 1]
+        if b - a < 2:
+            continue
+        i = state[h]
+        k = _nearest_vertex(real[i, 0], real[i, 1], lane_pts, a, b)
+        k = min(k, b - 2)
+        dx = lane_pts[k + 1, 0] - lane_pts[k, 0]
+        dy = lane_pts[k + 1, 1] - lane_pts[k, 1]
+        out[h] = math.cos(math.atan2(dy, dx) - real[i, 4]) >= limit
+    return out
+
+
+@njit(cache=True)
 def brake_reachable(v, arc, decel):
     """The speed profile ``v`` (P,) at arc lengths ``arc`` lowered so that braking at ``decel`` from every point
     reaches every later point's speed (a new array)."""

@@ -669,12 +669,16 @@ class LaneSet:
 
         if len(real) == 0 or len(self.offsets) < 2:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        from ._failsafe_kernels import lanes_aligned
+
         pts = shapely.points(real[:, 0], real[:, 1])
         hit_state, hit_lanelet = self._tree.query(pts, predicate="intersects")
+        aligned = lanes_aligned(np.ascontiguousarray(real, dtype=float), hit_state.astype(np.int64),
+                                self._first_lane[hit_lanelet], self.offsets, self.points)
         idx, lanes, seen = [], [], set()
-        for i, k in zip(hit_state.tolist(), hit_lanelet.tolist()):
+        for i, k, ok in zip(hit_state.tolist(), hit_lanelet.tolist(), aligned.tolist()):
             options = self.own[k] if own else self.adjacent[k]
-            if not options or not self._aligned(self.own[k], real[i]):
+            if not options or not ok:
                 continue
             for lane in options:
                 if (i, lane) not in seen:
@@ -683,8 +687,18 @@ class LaneSet:
                     lanes.append(lane)
         return np.asarray(idx, dtype=np.int64), np.asarray(lanes, dtype=np.int64)
 
+    @property
+    def _first_lane(self) -> np.ndarray:
+        """(K,) per lanelet the first of its own lanes, -1: none."""
+        first = self.__dict__.get("_first")
+        if first is None:
+            first = np.array([lanes[0] if lanes else -1 for lanes in self.own] or [-1], dtype=np.int64)
+            object.__setattr__(self, "_first", first)
+        return first
+
     def _aligned(self, lanes: tuple[int, ...], state: np.ndarray) -> bool:
-        """Whether the first of ``lanes`` runs within 45 degrees of the state's heading near it."""
+        """Whether the first of ``lanes`` runs within 45 degrees of the state's heading near it (the reference of
+        the kernel ``lanes_aligned``)."""
         if not lanes:
             return False
         a, b = int(self.offsets[lanes[0]]), int(self.offsets[lanes[0] + 1])

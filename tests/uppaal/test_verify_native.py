@@ -103,9 +103,10 @@ def _check_wrapper(w, params, args):
 
 def test_qualifying_functions_get_kernels():
     net = build_network(_model(), native_budget=0)
-    assert net.native == ["f_inside", "f_near", "f_score"]  # step_ok reads the state: no kernel, no memo
+    assert net.native == ["f_inside", "f_near", "f_score"]  # step_ok reads the int px: no kernel, no memo
     assert net.kernels.compiled == ["f_cross", "f_inside", "f_near", "f_score"]
-    assert not net.kernels.refused
+    assert set(net.kernels.refused) == {"f_step", "f_step_ok", "T0_f__lbl5", "T0_f__lbl6"}
+    assert net.kernels.refused["f_step_ok"] == "state variable 'px'"
 
 
 _NET: list = []
@@ -267,3 +268,71 @@ def test_cli_kernels_now_and_off_give_the_same_answers(tmp_path):
     assert answers["now"] == answers["off"] == answers["auto"]
     r = run_cli(str(m), "-q", qs[0], "--kernels", "fast")
     assert r.returncode == 2 and "--kernels" in r.stderr
+
+
+# ------------------------------------------------------------- kernels that name state variables
+STATE_DECL = """
+typedef struct { int[-50, 50] x; int[-50, 50] y; } P;
+typedef struct { P p; bool hit; int[0,3] k; } S;
+S s;
+P q;
+bool ok(int dx) { return s.p.x + dx &lt; 15 &amp;&amp; !s.hit; }
+void move(int dx) { s.p.x = (s.p.x + dx) % 20; s.hit = s.p.x == q.x; q.y = (q.y + 1) % 3; s.k = (s.k + 1) % 4; }
+void shift(P &amp;r) { r.x = (r.x + 1) % 5; s.p.y = r.x + s.p.y % 2; }
+"""
+
+
+def _state_model() -> str:
+    t = template("P", [("a", "A")], [
+        ("a", "a", {"select": "dx : int[0,3]", "guard": "ok(dx)", "assignment": "move(dx)"}),
+        ("a", "a", {"assignment": "shift(s.p)"}),  # a part of a state variable the function names itself
+        ("a", "a", {"guard": "s.k == 2", "assignment": "shift(q)"})], "a")
+    return nta(STATE_DECL, t, "system P;")
+
+
+def test_functions_naming_state_variables_get_kernels_with_the_same_graph():
+    xml = _state_model()
+    g_ref = explore(build_network(xml, native=False), Limits(max_states=3000))
+    net = build_network(xml, native_budget=0)
+    assert {"f_ok", "f_move", "f_shift"} <= set(net.kernels.wrappers)
+    g_nat = explore(net, Limits(max_states=3000))
+    assert g_nat.states == g_ref.states and g_nat.succ == g_ref.succ and len(g_ref) > 100
+    assert all(net.kernels.kernels[py].signatures for py in ("f_ok", "f_move", "f_shift"))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(data=st.data())
+def test_state_kernels_equal_reference_on_random_states_and_arguments(data):
+    """Each kernel naming state variables, on random values of those variables and random arguments:
+    the result, the references and the variables it leaves equal the generated Python's."""
+    if not _STATE_NET:
+        _STATE_NET.append(build_network(_state_model(), native_budget=0))
+    net = _STATE_NET[0]
+    syms = _syms(net)
+    for py in ("f_ok", "f_move", "f_shift"):
+        w, s = net.kernels.wrappers[py], syms[py]
+        w.mode[0] = 1
+        state = {g: data.draw(_ranged(net.var_types[g]), label=g) for g in ("g_s", "g_q")}
+        args = data.draw(_args(s.params), label=py)
+        alias = py == "f_shift" and data.draw(st.booleans(), label="alias")
+        outs = []
+        for fn in (w.__wrapped__, w):
+            for g, v in state.items():
+                net.ns[g] = copy.deepcopy(v)
+            a = [net.ns["g_s"][0]] if alias else copy.deepcopy(args)  # shift(s.p): the reference runs
+            outs.append((_outcome(fn, a)[:2], a, {g: copy.deepcopy(net.ns[g]) for g in state}))
+        assert outs[1] == outs[0]
+
+
+_STATE_NET: list = []
+
+
+def _ranged(t):
+    """Values of ``t`` with every int in its declared range."""
+    if t.kind == "array":
+        return st.lists(_ranged(t.elem), min_size=t.size, max_size=t.size)
+    if t.kind == "struct":
+        return st.tuples(*[_ranged(ft) for _, ft in t.fields]).map(list)
+    if t.kind == "bool":
+        return st.booleans()
+    return st.integers(max(t.lo, -2 ** 31), min(t.hi, 2 ** 31 - 1))

@@ -82,6 +82,15 @@ def unflatten_value(t: VT, flat, k: int = 0):
     return (bool(v) if t.kind == "bool" else int(v)), k + 1
 
 
+def _aggregate_paths(t: VT, code: str, out: list) -> None:
+    """The code of every list of a value of type ``t`` (itself, then its aggregate parts)."""
+    if t.kind in ("array", "struct"):
+        out.append(code)
+        types = [t.elem] * t.size if t.kind == "array" else [ft for _, ft in t.fields]
+        for i, ft in enumerate(types):
+            _aggregate_paths(ft, f"{code}[{i}]", out)
+
+
 def _leaf_paths(t: VT, code: str, out: list) -> None:
     if t.kind == "array":
         for i in range(t.size):
@@ -321,10 +330,31 @@ class KernelModule:
 class NativeFunctionCompiler(FunctionCompiler):
     """The kernel source of one stateless function (see the module docstring)."""
 
-    def __init__(self, module: ModuleCompiler, func: Sym, kernels: KernelModule, native: set):
+    def __init__(self, module: ModuleCompiler, func: Sym, kernels: KernelModule, native: set,
+                 state: Optional[dict] = None):
         super().__init__(module, func)
         self.kernels = kernels
         self.native = native  # python names of functions that have kernels (callees must)
+        #: None: a stateless function; else the state variables (aggregates of int and bool leaves) the
+        #: function names, python name -> type, in order: each becomes an array parameter ``_G_<name>``
+        self.state = state
+        self.written: set = set()  # the state variables it may write (assigned, or passed by reference)
+
+    def _mark_written(self, e: Expr, scope: Scope) -> None:
+        while e.kind in ("index", "member"):
+            e = e.args[0]
+        if e.kind == "id" and self.state is not None:
+            s = scope.lookup(e.value)
+            if s is not None and s.kind == "gvar":
+                self.written.add(s.py)
+
+    def _state(self, s: Sym) -> Optional[str]:
+        """The array parameter of the state variable ``s`` (None when ``s`` is none or not allowed)."""
+        if self.state is None or s.kind != "gvar" or s.t.const or s.t.scalar:
+            return None
+        flat_size(s.t)  # int and bool leaves only
+        self.state.setdefault(s.py, s.t)
+        return f"_G_{s.py}"
 
     def folding_namespace(self) -> dict:
         return self.module.ns
@@ -335,6 +365,9 @@ class NativeFunctionCompiler(FunctionCompiler):
     # ------------------------------------------------------------------ names
     def x_id(self, e, scope):
         s = scope.lookup(e.value)
+        arr = self._state(s) if s is not None else None
+        if arr is not None:
+            return _aggr(arr, 0, s.t, whole=True)
         if s is not None and not s.t.scalar and s.kind in ("const", "gvar", "local"):
             if s.kind == "local":
                 return _aggr(s.py, 0, s.t, whole=True)
@@ -383,8 +416,12 @@ class NativeFunctionCompiler(FunctionCompiler):
         return _aggr(base.arr, off, t, atom=base.atom)
 
     def lvalue(self, e: Expr, scope: Scope, allow_const: bool = False) -> LV:
+        self._mark_written(e, scope)
         if e.kind == "id":
             s = scope.lookup(e.value)
+            arr = self._state(s) if s is not None else None
+            if arr is not None:
+                return LV("name", s.t, name=arr)
             if s is not None and s.kind == "gvar":
                 raise NativeUnsupported(f"state variable '{e.value}'")
             lv = super().lvalue(e, scope, allow_const)
@@ -496,6 +533,9 @@ class NativeFunctionCompiler(FunctionCompiler):
         return super().x_call(e, scope)
 
     def user_call(self, e, s: Sym, scope) -> R:
+        for a, (_, pt, ref) in zip(e.args, s.params):
+            if ref and not pt.const:
+                self._mark_written(a, scope)
         for _, pt, ref in s.params:
             if not pt.scalar:
                 flat_size(pt)
@@ -560,18 +600,28 @@ class NativeFunctionCompiler(FunctionCompiler):
         if self.globals_written:
             raise NativeUnsupported("a function writing a global")
         lines = src.split("\n")
+        if self.state:  # the state variables it names: array parameters after its own
+            head = lines[0]
+            i = head.rindex(")")
+            extra = ", ".join(f"_G_{py}" for py in self.state)
+            lines[0] = head[:i] + (", " if head[head.index("(") + 1:i].strip() else "") + extra + head[i:]
         if self.func.t.kind != "void" and len(lines) >= 2 and lines[-2].strip().startswith("_noret("):
             lines[-2] = "    _fail()" if False else "    raise ValueError('function ended without a value')"
         return "\n".join(lines)
 
 
 # ----------------------------------------------------------------------------- building
-def _wrapper_source(py: str, params: list, ret: VT) -> str:
+def _wrapper_source(py: str, params: list, ret: VT, state: tuple = ()) -> str:
     """A Python function with the reference's calling convention.  While ``_mode[0]`` is 0 it runs the
     reference and adds its CPU time to ``_spent[0]``; past ``_budget`` seconds it turns to the kernel
     (``_mode[0]`` = 1): converts the arguments, calls the kernel, writes the references back and
     converts the result; any failure runs the reference.  ``_mode[0]`` = 2: the kernel could not be
-    compiled, the reference runs."""
+    compiled, the reference runs.
+
+    ``state``: the state variables (python name, type, whether it may write them) the function names.
+    Their values are read from the namespace ``_NS`` with the arguments, and those it may write are
+    written back leaf by leaf (every list keeps its identity); a reference argument that is one of
+    their parts runs the reference (the kernel's arrays would not alias)."""
     args, conv, back = [], [], []
     leaves, views, merged_back = [], [], []  # int and bool leaves of the small arguments: one int64 buffer
     for k, (_, pt, ref) in enumerate(params):
@@ -603,12 +653,30 @@ def _wrapper_source(py: str, params: list, ret: VT) -> str:
         conv.append(f"    _b{k} = _np.array(_flat(_T{k}, {a}), _i64)")
         if ref:
             back.append(f"    {a}[:] = _unflat(_T{k}, _b{k}.tolist(), 0)[0]")
+    fetch, alias = [], []
+    for g, (gpy, gt, written) in enumerate(state):
+        fetch.append(f"    _g{g} = _NS[{gpy!r}]")
+        parts: list = []
+        _aggregate_paths(gt, f"_g{g}", parts)
+        refs = [f"a{k}" for k, (_, pt, ref) in enumerate(params) if ref]
+        alias += [f"{a} is {x}" for a in refs for x in parts]
+        paths = []
+        _leaf_paths(gt, f"_g{g}", paths)
+        views.append(f"    _G{g} = _buf[{len(leaves)}:{len(leaves) + len(paths)}]")
+        if written:
+            merged_back += [f"    {x} = {'bool' if kind == 'bool' else 'int'}(_l[{len(leaves) + i}])"
+                            for i, (x, kind) in enumerate(paths)]
+        leaves += [x for x, _ in paths]
     if leaves:  # one conversion for every small argument; each is a contiguous view of it
         conv = [f"    _buf = _np.array(({''.join(x + ', ' for x in leaves)}), _i64)"] + views + conv
+    if alias:
+        conv = [f"    if {' or '.join(alias)}:", f"        return _ref({', '.join(args)})"] + conv
+    conv = fetch + conv
     if merged_back:
         back = ["    _l = _buf.tolist()"] + merged_back + back
     sig = ", ".join(args)
-    call = ", ".join(f"_b{k}" if not (ref and pt.scalar) else f"_b{k}, 0" for k, (_, pt, ref) in enumerate(params))
+    call = ", ".join([f"_b{k}" if not (ref and pt.scalar) else f"_b{k}, 0" for k, (_, pt, ref) in enumerate(params)]
+                     + [f"_G{g}" for g in range(len(state))])
     if ret.kind == "void":
         result = "None"
     elif ret.scalar:
@@ -752,12 +820,16 @@ def _load_file(d: str, text: str) -> tuple:
 
 
 def compile_native(module: ModuleCompiler, funcs: dict, entries: list,
-                   budget: Optional[float] = None) -> NativeFunctions:
+                   budget: Optional[float] = None, state_funcs: Optional[dict] = None) -> NativeFunctions:
     """Kernels for the stateless functions ``funcs`` (python name -> Sym); wrappers for ``entries``
     (python names called from Python code).  The namespace is left unchanged: install the wrappers
     where the reference functions were.  ``budget``: CPU seconds of reference code before a wrapper
     turns to its kernel (0: at once).  Default: :data:`COLD_BUDGET`, or, for an entry whose machine
-    code is cached, 0 with the kernel loaded now."""
+    code is cached, 0 with the kernel loaded now.
+
+    ``state_funcs`` (python name -> Sym): functions that name state variables; each that qualifies
+    otherwise (its state variables aggregates of int and bool leaves, its callees kernels) gets a
+    kernel with those variables as array parameters, and a wrapper (an entry; no kernel calls it)."""
     import os
     import time
 
@@ -781,15 +853,27 @@ def compile_native(module: ModuleCompiler, funcs: dict, entries: list,
                 native.discard(py)
                 sources.pop(py, None)
                 changed = True
-    wanted = [py for py in entries if py in native]
+    states: dict = {}  # python name -> ((state variable, type), ...)
+    for py in sorted(state_funcs or {}):
+        s = state_funcs[py]
+        try:
+            used: dict = {}
+            fc = NativeFunctionCompiler(module, s, kernels, native, state=used)
+            src = fc.function_source(s.decl, s.decl_scope)
+        except (NativeUnsupported, EvaluationError) as e:
+            refused[py] = str(e) or type(e).__name__
+            continue
+        sources[py] = src
+        states[py] = tuple((g, t, g in fc.written) for g, t in used.items())
+    wanted = [py for py in entries if py in native] + sorted(states)
     if not wanted:
         return NativeFunctions([], refused, {}, {})
-    ns, path, on_disk = _load_module(_module_source(kernels, sources, native))
-    dispatchers = {py: ns[py] for py in sorted(native)}
+    ns, path, on_disk = _load_module(_module_source(kernels, sources, native | set(states)))
+    dispatchers = {py: ns[py] for py in sorted(native | set(states))}
     wrappers = {}
     preload = []
     for py in wanted:
-        s = funcs[py]
+        s = funcs[py] if py in funcs else state_funcs[py]
         b = budget
         if b is None:
             b = 0.0 if py in on_disk else COLD_BUDGET
@@ -799,18 +883,41 @@ def compile_native(module: ModuleCompiler, funcs: dict, entries: list,
         wns = {"_np": np, "_i64": np.int64, "_f64": np.float64, "_kernel": dispatchers[py], "_ref": module.ns[py],
                "_mode": mode, "_spent": [0.0], "_budget": [float(b)], "_clock": time.process_time,
                "_CompileError": numba.core.errors.NumbaError,
-               "_flat": _flat_list, "_unflat": unflatten_value, "_TR": s.t}
+               "_flat": _flat_list, "_unflat": unflatten_value, "_TR": s.t, "_NS": module.ns}
         for k, (_, pt, _) in enumerate(s.params):
             wns[f"_T{k}"] = pt
-        exec(compile(_wrapper_source(py, s.params, s.t), f"<uppaal native {py}>", "exec"), wns)
+        exec(compile(_wrapper_source(py, s.params, s.t, states.get(py, ())), f"<uppaal native {py}>", "exec"), wns)
         w = wns["_native"]
         w.__wrapped__ = module.ns[py]
         w.kernel = dispatchers[py]
         w.mode = mode
         wrappers[py] = w
     for py in preload:
-        _load_kernel(wrappers[py], funcs[py].params)
-    return NativeFunctions(sorted(native), refused, dispatchers, wrappers, path, sorted(preload))
+        if py in states:
+            _load_state_kernel(dispatchers[py], state_funcs[py].params, states[py])
+        else:
+            _load_kernel(wrappers[py], funcs[py].params)
+    return NativeFunctions(sorted(native | set(states)), refused, dispatchers, wrappers, path, sorted(preload))
+
+
+def _load_state_kernel(kernel, params, state) -> None:
+    """Call a kernel that names state variables once on zero arrays (not through its wrapper, which
+    would write the namespace), so that numba loads its cached machine code while the network is built."""
+    import numpy as np
+
+    args: list = []
+    for _, pt, ref in params:
+        if ref and pt.scalar:
+            args += [np.zeros(1, np.float64 if pt.kind == "double" else np.int64), 0]
+        elif pt.scalar:
+            args.append(0.0 if pt.kind == "double" else 0)
+        else:
+            args.append(np.zeros(flat_size(pt), np.int64))
+    args += [np.zeros(flat_size(t), np.int64) for _, t, _ in state]
+    try:
+        kernel(*args)
+    except Exception:
+        pass
 
 
 def _load_kernel(w, params) -> None:

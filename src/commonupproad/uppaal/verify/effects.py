@@ -136,7 +136,31 @@ class MoveEffects:
         return self.learn(state)
 
     def learn(self, state: tuple):
-        """Run the move with every leaf but the visible ones hidden, until no hidden leaf is inspected."""
+        """Learn the effect of the move on ``state`` (see :meth:`observe`)."""
+        out = self.observe(state)
+        if out is _MISS or out is None:
+            if out is None:
+                self.table[self.key(state)] = None
+            return out
+        shown = set(self.visible)
+        consts, moves = [], []
+        for p, v in zip(self.leaves, out):
+            if type(v) is Hidden:
+                if v.leaf != p:
+                    moves.append((p, v.leaf))
+            elif p not in shown or type(v) is not type(state[p]) or v != state[p]:
+                consts.append((p, v))
+        self.table[self.key(state)] = (consts, moves)
+        return lambda s, _l=self.locs: apply_effect(s, _l, consts, moves)
+
+    def outcome(self):
+        """What a run on the loaded probe gives: the touched leaves, or None when an invariant fails."""
+        return self.read() if self.run() else None
+
+    def observe(self, state: tuple):
+        """Run the code with every leaf but the visible ones hidden, until no hidden leaf is inspected:
+        its :meth:`outcome`, or ``_MISS`` when the run failed for another reason or too many leaves
+        are needed."""
         if self.read is None:
             self.load, self.read = self.load()
         while True:
@@ -147,10 +171,10 @@ class MoveEffects:
                     probe[p] = Hidden(p)
             del INSPECTED[:]
             failed = False
+            out = None
             try:
                 self.load(probe)
-                ok = self.run()
-                out = self.read() if ok else None
+                out = self.outcome()
             except Exception:
                 failed = True
             finally:
@@ -166,21 +190,24 @@ class MoveEffects:
                 self.table.clear()
                 continue
             if failed:
-                return _MISS  # not about hidden leaves: the move's own code says what happens
-            if out is None:
-                e = None
-            else:
-                consts, moves = [], []
-                for p, v in zip(self.leaves, out):
-                    if type(v) is Hidden:
-                        if v.leaf != p:
-                            moves.append((p, v.leaf))
-                    elif p not in shown or type(v) is not type(state[p]) or v != state[p]:
-                        consts.append((p, v))
-                self.table[self.key(state)] = (consts, moves)
-                return lambda s, _l=self.locs: apply_effect(s, _l, consts, moves)
-            self.table[self.key(state)] = e
-            return e
+                return _MISS  # not about hidden leaves: the code itself says what happens
+            return out
+
+
+class GuardEffects(MoveEffects):
+    """The guards of one location vector, learned the same way: ``run()`` evaluates them and returns
+    the set of failed guards (bits), kept under the values of the leaves they inspect."""
+
+    __slots__ = ()
+
+    def outcome(self):
+        return self.run()
+
+    def learn(self, state: tuple):
+        out = self.observe(state)
+        if out is not _MISS:
+            self.table[self.key(state)] = out
+        return out
 
 
 def _key_of(visible: tuple):

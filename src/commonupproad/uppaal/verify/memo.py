@@ -248,9 +248,15 @@ def install_kernels(ns: dict, scopes: list[Scope], module, budget=None):
     from ..evaluate.native import compile_native
 
     pure, entries = _entries(scopes)
-    if not entries:
+    memo: dict = {}
+    state = {}  # the functions that name state variables: kernels where they qualify (see compile_native)
+    for scope in scopes:
+        for s in scope.names.values():
+            if s.kind == "func" and s.decl is not None and s.py not in pure and not stateless(s, memo):
+                state.setdefault(s.py, s)
+    if not entries and not state:
         return None
-    built = compile_native(module, pure, entries, budget)
+    built = compile_native(module, pure, entries, budget, state)
     for py, w in built.wrappers.items():
         ns[py] = w
     return built

@@ -37,7 +37,7 @@ from ..evaluate.expressions import Scope, Sym, declared
 from ..evaluate.runtime import EvaluationError
 from ..evaluate.values import VT, vt_of
 from ...errors import InputError
-from .effects import MISS, Hidden, MoveEffects, visible_float
+from .effects import MISS, GuardEffects, Hidden, MoveEffects, visible_float
 
 CMP = ("<", "<=", ">", ">=", "==", "!=")
 
@@ -302,7 +302,7 @@ class Network:
             self._partial[key] = fn
         return fn
 
-    def effects(self, names: Optional[frozenset], locs: tuple, run) -> Optional["MoveEffects"]:
+    def effects(self, names: Optional[frozenset], locs: tuple, run, kind=MoveEffects) -> Optional["MoveEffects"]:
         """The learned effects (:mod:`.effects`) of a move to the locations ``locs`` that may touch the
         variables ``names`` and whose code ``run()`` runs its updates and says whether the target's
         invariants hold; None when what it touches cannot be said."""
@@ -325,7 +325,7 @@ class Network:
                     out += f()
                 return out
             return load, read
-        return MoveEffects(leaves, tuple(locs), probes, run, self._unpack)
+        return kind(leaves, tuple(locs), probes, run, self._unpack)
 
     def _read_all(self, state: tuple) -> tuple:
         """Every leaf read from the namespace (a partial read's signature)."""
@@ -463,7 +463,8 @@ class _Plan:
     """
 
     __slots__ = ("locs", "committed", "urgent", "delay_invariants", "entries", "cache", "delay_ok",
-                 "guard_touched", "guard_load", "delay_touched", "calls", "compiled", "guarded", "bits", "learned")
+                 "guard_touched", "guard_load", "delay_touched", "calls", "compiled", "guarded", "bits", "learned",
+                 "guard_learned")
 
     #: states after which a location vector's partial loads and reads are compiled into one function each
     COMPILE_AFTER = 200
@@ -506,6 +507,8 @@ class _Plan:
         plan.calls = 0
         plan.compiled = False
         plan.guard_load = net._unpack if plan.guard_touched is None else net.partial_load(plan.guard_touched)
+        plan.guard_learned = None if not plan.guarded or net.cost is not None else net.effects(
+            plan.guard_touched, locs, _guard_runner(plan.guarded), GuardEffects)
         return plan
 
     def compile(self, net: "Network") -> None:
@@ -566,7 +569,11 @@ class _Plan:
             self.compile(net)
         cost = net.cost
         failed = 0
-        if self.guarded:
+        learned = self.guard_learned
+        if learned is not None and learned.on and (failed := learned.effect(state)) is not MISS:
+            pass
+        elif self.guarded:
+            failed = 0
             if cost is not None:
                 net._unpack(state)
             elif self.guard_load is not None:
@@ -681,6 +688,17 @@ def _runner(updates: tuple, invs: list):
             if not inv():
                 return False
         return True
+    return run
+
+
+def _guard_runner(guarded: tuple):
+    """A location vector's guards: the bits of those that fail."""
+    def run(_guarded=guarded):
+        failed = 0
+        for bit, _, _, sel, guard in _guarded:
+            if not guard(*sel):
+                failed |= bit
+        return failed
     return run
 
 

@@ -91,19 +91,26 @@ class MoveEffects:
     """
 
     __slots__ = ("leaves", "locs", "visible", "key", "table", "load", "read", "run", "restore", "on", "uses",
-                 "reused")
+                 "reused", "trial", "resume", "variable")
 
     #: uses of the move's code before its effects are learned (a short search never pays for learning)
     WARMUP = 64
-    #: uses after which a move whose learned effects were reused for fewer than half of them stops learning
+    #: uses after which a move whose learned effects were reused for fewer than half of them pauses learning
+    #: (a move with none reused pauses after EARLY uses); it tries again when its uses have grown PAUSE-fold
     TRIAL = 64
-    #: the most leaves a move may need (one learning run each) before it stops learning
+    EARLY = 8
+    PAUSE = 4
+    #: the most leaves a move may need before it stops learning; past SINGLE leaves, an inspected leaf
+    #: shows every leaf of its variable at once (one learning run per variable instead of per leaf)
     VISIBLE = 24
+    SINGLE = 4
     #: the most effects kept per move
     LIMIT = 50_000
 
-    def __init__(self, leaves: tuple, locs: tuple, probes: Callable, run: Callable, restore: Callable):
+    def __init__(self, leaves: tuple, locs: tuple, probes: Callable, run: Callable, restore: Callable,
+                 variable: Optional[dict] = None):
         self.leaves = leaves
+        self.variable = variable or {}  # leaf position -> the positions of its variable's leaves
         self.locs = locs  # the target's locations
         self.visible: tuple = ()
         self.key = _key_of(())
@@ -114,13 +121,15 @@ class MoveEffects:
         self.on = True
         self.uses = 0
         self.reused = 0
+        self.trial = (0, 0)  # (uses, reused) when the current trial began
+        self.resume = 0  # while paused: the use from which it learns again
 
     def effect(self, state: tuple):
         """The effect of the move on ``state``: a function of the state giving its successor (generated
         by :func:`successor_function` once the effect is reused), ``None`` when an invariant fails, or
         ``_MISS`` when it cannot be said (the caller then runs the move's code)."""
         self.uses += 1
-        if self.uses <= self.WARMUP:
+        if self.uses <= self.WARMUP or self.uses < self.resume:
             return _MISS
         key = self.key(state)
         e = self.table.get(key, _MISS)
@@ -129,9 +138,14 @@ class MoveEffects:
             if type(e) is tuple:  # reused for the first time: generate its function
                 e = self.table[key] = successor_function(self.locs, *e)
             return e
-        if self.uses >= self.TRIAL + self.WARMUP and 2 * self.reused < self.uses - self.WARMUP or \
-                len(self.table) >= self.LIMIT:
+        if len(self.table) >= self.LIMIT:
             self.on = False
+            return _MISS
+        if self.uses == self.resume:
+            self.trial = (self.uses, self.reused)
+        n, r = self.uses - max(self.trial[0], self.WARMUP), self.reused - self.trial[1]
+        if n >= self.TRIAL and 2 * r < n or n >= self.EARLY and r == 0:
+            self.resume = self.uses * self.PAUSE
             return _MISS
         return self.learn(state)
 
@@ -185,7 +199,8 @@ class MoveEffects:
                 if len(shown) >= self.VISIBLE:
                     self.on = False
                     return _MISS
-                self.visible = tuple(sorted(shown | {seen[0]}))
+                more = self.variable.get(seen[0], (seen[0],)) if len(shown) >= self.SINGLE else (seen[0],)
+                self.visible = tuple(sorted(shown.union(more)))
                 self.key = _key_of(self.visible)
                 self.table.clear()
                 continue

@@ -325,7 +325,12 @@ class Network:
                     out += f()
                 return out
             return load, read
-        return kind(leaves, tuple(locs), probes, run, self._unpack)
+        variable = {}
+        for py in order:
+            a, b = self._var_fns[py][2], self._var_fns[py][3]
+            for p in range(a, b):
+                variable[p] = tuple(range(a, b))
+        return kind(leaves, tuple(locs), probes, run, self._unpack, variable)
 
     def _read_all(self, state: tuple) -> tuple:
         """Every leaf read from the namespace (a partial read's signature)."""

@@ -24,6 +24,7 @@ reference's error where there is one.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 from operator import itemgetter
 from typing import Callable, Optional
 
@@ -32,6 +33,21 @@ from typing import Callable, Optional
 INSPECTED: list = []
 
 _MISS = object()
+
+#: whether effects that are not known yet are learned (False during the on-the-fly searches, which stop
+#: at a first witness: learning pays over a whole exploration); known effects are used either way
+LEARNING = [True]
+
+
+@contextmanager
+def learning(on: bool):
+    """Learn new effects (or not) inside the block."""
+    was = LEARNING[0]
+    LEARNING[0] = on
+    try:
+        yield
+    finally:
+        LEARNING[0] = was
 
 
 class HiddenRead(Exception):
@@ -129,7 +145,7 @@ class MoveEffects:
         by :func:`successor_function` once the effect is reused), ``None`` when an invariant fails, or
         ``_MISS`` when it cannot be said (the caller then runs the move's code)."""
         self.uses += 1
-        if self.uses <= self.WARMUP or self.uses < self.resume:
+        if self.uses <= self.WARMUP or self.uses < self.resume or not (self.table or LEARNING[0]):
             return _MISS
         key = self.key(state)
         e = self.table.get(key, _MISS)
@@ -138,6 +154,8 @@ class MoveEffects:
             if type(e) is tuple:  # reused for the first time: generate its function
                 e = self.table[key] = successor_function(self.locs, *e)
             return e
+        if not LEARNING[0]:
+            return _MISS
         if len(self.table) >= self.LIMIT:
             self.on = False
             return _MISS

@@ -12,6 +12,7 @@ from typing import Callable, Optional
 
 from ..._signals import INTERRUPTS, is_interrupt
 from ...engine.deadline import Deadline, Ticker
+from .effects import learning
 from .network import Network
 
 
@@ -91,7 +92,12 @@ class SuccessorCache:
 
 def search_reach(net: Network, target: Callable, limits: Limits, cache: SuccessorCache) -> tuple:
     """E<> target on the fly (breadth first): (True / False / None when a limit stopped it, states seen,
-    why it stopped)."""
+    why it stopped).  Moves learn no new effects meanwhile (see .effects)."""
+    with learning(False):
+        return _search_reach(net, target, limits, cache)
+
+
+def _search_reach(net: Network, target: Callable, limits: Limits, cache: SuccessorCache) -> tuple:
     deadline = limits.until(time.perf_counter())
     init = net.initial
     if target(init):
@@ -122,7 +128,12 @@ def search_reach(net: Network, target: Callable, limits: Limits, cache: Successo
 
 def search_globally(net: Network, p: Callable, limits: Limits, cache: SuccessorCache) -> tuple:
     """E[] p on the fly (depth first): a p-path to a deadlock or back onto itself.  (True / False / None,
-    states seen, why it stopped)."""
+    states seen, why it stopped).  Moves learn no new effects meanwhile (see .effects)."""
+    with learning(False):
+        return _search_globally(net, p, limits, cache)
+
+
+def _search_globally(net: Network, p: Callable, limits: Limits, cache: SuccessorCache) -> tuple:
     deadline = limits.until(time.perf_counter())
     init = net.initial
     if not p(init):

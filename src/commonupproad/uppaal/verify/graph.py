@@ -191,7 +191,7 @@ def explore(net: Network, limits: Limits = Limits(), progress: Optional[Callable
     g.index[init] = 0
     queue = deque([0])
     states, index, succ, delays = g.states, g.index, g.succ, g.delay
-    costs = g.costs = [] if net.cost is not None else None
+    costs = g.costs = [] if net.cost is not None and net.with_cost else None
     budget = limits.max_states
     until = limits.until(t0)
     deadline = None if until is None else until.at

@@ -141,6 +141,9 @@ class Network:
         self.memoised: list = []
         self.checked: Optional[CheckedModel] = None  # the model's trees as the checker typed them
         self.cost = None  # (python name of a hybrid clock, rate functions per (process, location)) or None
+        #: whether successors carry the cost clock's changes (the verifier explores without them and works
+        #: them out when a minE/maxE query needs them: see Network.cost_changes_of)
+        self.with_cost = True
         self._plans: dict = {}  # location vector -> _Plan (False: the reference enumeration)
         self._var_fns: dict = {}  # state variable -> (load it from a state, read its leaves, first slot, end)
         self._probe_fns: dict = {}  # state variable -> the same two where leaves may be hidden (.effects)
@@ -392,7 +395,7 @@ class Network:
         moves, urgent_sync = synchronised_moves(self.channels, internal, sends, recvs)
         out = []
         procs = self.processes
-        cost = self.cost
+        cost = self.cost if self.with_cost else None
         ns = self.ns
         for move in moves:
             if committed and not any(procs[pi].locations[locs[pi]].committed for pi, _, _ in move):
@@ -426,6 +429,26 @@ class Network:
             except EvaluationError as err:
                 raise VerificationAborted(f"{self.path}: invariant after a delay: {err}") from None
         return out
+
+    def cost_changes_of(self, states: list, succ: list, ticker=None) -> list:
+        """The cost clock's change along every successor of an explored graph (``states``, ``succ``:
+        the positions and controllability of each state's successors, explored without them), in the
+        order of ``succ``."""
+        index = {s: i for i, s in enumerate(states)}
+        was, self.with_cost = self.with_cost, True
+        try:
+            out = []
+            for i, s in enumerate(states):
+                if ticker is not None:
+                    ticker.tick()
+                r = self.successors(s)
+                if [index.get(n) for n, _, _, _ in r] != [j for j, _ in succ[i]]:
+                    raise VerificationAborted(f"{self.path}: the successors of a state changed when the "
+                                              "cost clock was followed (internal error)")
+                out.append([cst for _, _, _, cst in r])
+            return out
+        finally:
+            self.with_cost = was
 
     def _abort(self, err: EvaluationError, p: Process, e: Edge, what: str) -> VerificationAborted:
         return VerificationAborted(f"{self.path}: process {p.name}, edge {e.id} ({what}): {err} "
@@ -512,7 +535,7 @@ class _Plan:
         plan.calls = 0
         plan.compiled = False
         plan.guard_load = net._unpack if plan.guard_touched is None else net.partial_load(plan.guard_touched)
-        plan.guard_learned = None if not plan.guarded or net.cost is not None else net.effects(
+        plan.guard_learned = None if not plan.guarded else net.effects(
             plan.guard_touched, locs, _guard_runner(plan.guarded), GuardEffects)
         return plan
 
@@ -572,10 +595,10 @@ class _Plan:
         self.calls += 1
         if self.calls == self.COMPILE_AFTER:
             self.compile(net)
-        cost = net.cost
+        cost = net.cost if net.with_cost else None
         failed = 0
         learned = self.guard_learned
-        if learned is not None and learned.on and (failed := learned.effect(state)) is not MISS:
+        if cost is None and learned is not None and learned.on and (failed := learned.effect(state)) is not MISS:
             pass
         elif self.guarded:
             failed = 0

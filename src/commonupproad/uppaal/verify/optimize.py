@@ -76,7 +76,10 @@ def optimize(verifier, vq, succ_restricted):
     if not g.complete:
         return "inconclusive", {}
     if c["kind"] == "accumulated" and g.costs is None:
-        raise InputError(f"{vq.where}: the graph was explored without the cost clock")
+        if verifier.net.cost is None:
+            raise InputError(f"{vq.where}: the graph was explored without the cost clock")
+        g.costs = verifier.net.cost_changes_of(g.states, g.succ, Ticker(getattr(verifier, "deadline", None),
+                                                                        "following the cost clock"))
     strategy = verifier._strategy(q.under)
     goal = [bool(c["goal"](s)) for s in g.states]
     terminal = None

@@ -138,8 +138,13 @@ class Verifier:
 
     # ------------------------------------------------------------------ exploration
     def explore(self) -> G.Graph:
+        """The graph, explored without the cost clock's changes (a minE/maxE query works them out)."""
         if self.graph is None:
-            self.graph = G.explore(self.net, self.limits, cache=self._cache())
+            was, self.net.with_cost = self.net.with_cost, False
+            try:
+                self.graph = G.explore(self.net, self.limits, cache=self._cache())
+            finally:
+                self.net.with_cost = was
             self.cache = None  # the graph holds everything now
         return self.graph
 
@@ -157,6 +162,13 @@ class Verifier:
             return None
         body = vq.compiled["body"]
         kind = (f.quantifier, f.operator)
+        was, self.net.with_cost = self.net.with_cost, False  # the searches need no cost clock
+        try:
+            return self._search_kind(kind, body)
+        finally:
+            self.net.with_cost = was
+
+    def _search_kind(self, kind, body):
         if kind == ("E", "<>"):
             found, n, why = G.search_reach(self.net, body, self.limits, self._cache())
             verdict = {True: SATISFIED, False: NOT_SATISFIED, None: INCONCLUSIVE}[found]

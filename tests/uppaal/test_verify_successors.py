@@ -121,6 +121,23 @@ def test_minimum_cost_successors_carry_the_same_cost_changes():
     assert net.cost is not None
     assert assert_same_successors(net, v.graph.states) > 0
     assert any(cst is not None and cst[0] == "+" for s in v.graph.states for _, _, _, cst in net.successors(s))
+    # the verifier explored without the cost clock and worked its changes out for minE: the same as an
+    # exploration that follows the clock
+    g = explore(net)
+    assert g.costs is not None and g.states == v.graph.states and g.costs == v.graph.costs
+
+
+@NO_PAPER
+def test_tutorial_minimum_cost_with_costs_worked_out_after_the_game_equals_a_costed_exploration():
+    """ZAM_Tutorial's three queries at a clock ceiling of 10 (query 3 compares time with MAXTIME): the
+    cost changes minE works out on the graph explored for E[] and control: A[] equal those of an
+    exploration that follows the cost clock, and so does minE's value."""
+    path = next(p for p in PAPER_MODELS if p.name.startswith("ZAM_Tutorial"))
+    v = Verifier(path)
+    rs = v.run(read_queries(PAPER / "query_exp1.q"))
+    assert [r.verdict for r in rs] == ["satisfied"] * 3
+    g = explore(v.net)
+    assert g.states == v.graph.states and g.costs == v.graph.costs
 
 
 def test_evaluation_errors_are_the_references():

@@ -62,6 +62,9 @@ class Graph:
     seconds: float = 0.0
     transitions: int = 0
     costs: Optional[list] = None  # per state, per successor: ('+', c) / ('=', c) of the cost clock
+    #: per state, the successor list the network gave (with each move), kept when the network has a cost
+    #: clock that the exploration did not follow (a minE/maxE query works its changes out from them)
+    raw: Optional[list] = None
     delay: list = field(default_factory=list)  # per state: the position of the delay successor, or -1
 
     def __len__(self) -> int:
@@ -192,6 +195,7 @@ def explore(net: Network, limits: Limits = Limits(), progress: Optional[Callable
     queue = deque([0])
     states, index, succ, delays = g.states, g.index, g.succ, g.delay
     costs = g.costs = [] if net.cost is not None and net.with_cost else None
+    raw = g.raw = [] if net.cost is not None and not net.with_cost else None
     budget = limits.max_states
     until = limits.until(t0)
     deadline = None if until is None else until.at
@@ -223,6 +227,8 @@ def explore(net: Network, limits: Limits = Limits(), progress: Optional[Callable
             delays.append(dpos)
             if costs is not None:
                 costs.append([cst for _, _, _, cst in r])
+            elif raw is not None:
+                raw.append(r)
             transitions += len(out)
             if deadline is not None and time.perf_counter() > deadline:
                 g.complete, g.stopped = False, f"time limit {until.seconds:g} s reached"
@@ -241,6 +247,8 @@ def explore(net: Network, limits: Limits = Limits(), progress: Optional[Callable
         g.delay.append(-1)
         if costs is not None:
             costs.append([])
+        elif raw is not None:
+            raw.append([])
     g.seconds = time.perf_counter() - t0
     return g
 

@@ -430,22 +430,59 @@ class Network:
                 raise VerificationAborted(f"{self.path}: invariant after a delay: {err}") from None
         return out
 
-    def cost_changes_of(self, states: list, succ: list, ticker=None) -> list:
+    def cost_changes_of(self, states: list, succ: list, ticker=None, raw: Optional[list] = None) -> list:
         """The cost clock's change along every successor of an explored graph (``states``, ``succ``:
-        the positions and controllability of each state's successors, explored without them), in the
-        order of ``succ``."""
-        index = {s: i for i, s in enumerate(states)}
-        was, self.with_cost = self.with_cost, True
+        the positions and controllability of each state's successors, explored without them; ``raw``:
+        the successor lists the exploration got, else they are asked for again), in the order of
+        ``succ``: the delay's rate in the state's locations; for a move, ``('+', 0.0)`` when no update of
+        it may touch the clock, else what its updates do to it (run on the state, as :meth:`successors`
+        does with the clock followed)."""
+        index = {s: i for i, s in enumerate(states)} if raw is None else None
+        cost_py, _ = self.cost
+        ns = self.ns
+        n = len(self.processes)
+        loads: dict = {}  # location vector -> a load of what its rate functions may read (None: all)
+        was, self.with_cost = self.with_cost, False
         try:
             out = []
             for i, s in enumerate(states):
                 if ticker is not None:
                     ticker.tick()
-                r = self.successors(s)
-                if [index.get(n) for n, _, _, _ in r] != [j for j, _ in succ[i]]:
-                    raise VerificationAborted(f"{self.path}: the successors of a state changed when the "
-                                              "cost clock was followed (internal error)")
-                out.append([cst for _, _, _, cst in r])
+                if raw is not None:
+                    r = raw[i]
+                else:
+                    r = self.successors(s)
+                    if [index.get(x) for x, _, _, _ in r] != [j for j, _ in succ[i]]:
+                        raise VerificationAborted(f"{self.path}: the successors of a state changed when the "
+                                                  "cost clock was followed (internal error)")
+                row = []
+                for _, _, move, _ in r:
+                    if move is None:
+                        locs = s[:n]
+                        load = loads.get(locs, MISS)
+                        if load is MISS:
+                            fns = [f for f in (self.cost[1].get((pi, li)) for pi, li in enumerate(locs))
+                                   if f is not None]
+                            t = _union(self, fns)
+                            load = loads[locs] = self._unpack if t is None else self.partial_load(t)
+                        if load is not None:
+                            load(s)
+                        row.append(("d", cost_rate(self.path, self.cost, locs)))
+                        continue
+                    ups = [e.update for _, e, _ in move if e.update is not None]
+                    if all((t := self.touched(u)) is not None and cost_py not in t for u in ups):
+                        row.append(("+", 0.0))
+                        continue
+                    self._unpack(s)
+                    ns[cost_py] = _PROBE
+                    for pi, e, sel in move:
+                        if e.update is not None:
+                            try:
+                                e.update(*sel)
+                            except EvaluationError as err:
+                                raise self._abort(err, self.processes[pi], e, "update") from None
+                    row.append(_probed(ns[cost_py]))
+                out.append(row)
             return out
         finally:
             self.with_cost = was

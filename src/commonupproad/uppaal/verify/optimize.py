@@ -79,7 +79,8 @@ def optimize(verifier, vq, succ_restricted):
         if verifier.net.cost is None:
             raise InputError(f"{vq.where}: the graph was explored without the cost clock")
         g.costs = verifier.net.cost_changes_of(g.states, g.succ, Ticker(getattr(verifier, "deadline", None),
-                                                                        "following the cost clock"))
+                                                                        "following the cost clock"), g.raw)
+        g.raw = None
     strategy = verifier._strategy(q.under)
     goal = [bool(c["goal"](s)) for s in g.states]
     terminal = None

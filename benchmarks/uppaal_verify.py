@@ -9,7 +9,8 @@ time from result_exp1.log.  UPPAAL's times were measured by the paper's authors 
 (UPPAAL 5.1): a different machine, so only the ratio's order of magnitude means something.  Report
 the load of this machine with the figures (`uptime`).
 
-The model's stateless functions run as numba kernels once their generated Python has cost a CPU
+The model's functions run as numba kernels where they qualify (stateless ones, and those naming state
+variables that are aggregates of int and bool leaves) once their generated Python has cost a CPU
 budget (``commonupproad.uppaal.evaluate.native``); the kernels' machine code is cached on disk, so a
 model's first run on a machine ("cold") pays numba's compilation and later runs ("warm") load it
 while the network is built.  The build line says which kernels were warm and which ran;

@@ -11,7 +11,8 @@ One command, each figure from fresh processes, printed as one table at the end:
   its heading, its speed and every obstacle's speed scaled; benchmarks/variants.py, seeded), files nobody tuned
   the demo for: wall and CPU seconds each and their median;
 * the default `plan` (no options but --out) on the shared CommonRoad scenarios (`../shared/scenarios`, the
-  24 files of `paper/` and `dev/`, or the first N with `--scenarios N`): wall per file, verdict, and the median.
+  24 files of `paper/` and `dev/`, or the first N with `--scenarios N`): wall per file, verdict, whether the
+  drivability checker's validation in the run accepted the solution, and the median.
 
 Usage: python benchmarks/plan_phases.py [--demo-name overtake] [--runs 3] [--no-cold] [--variants N] [--scenarios N|all|0]
                                         [--shared ../shared] [--timeout 600] [-- extra plan options]
@@ -173,19 +174,24 @@ def main() -> None:
         files = [] if a.scenarios == "0" else shared_scenarios(Path(a.shared), a.scenarios)
         if a.scenarios != "0" and not files:
             print(f"no shared scenarios under {a.shared}/scenarios: skipped", flush=True)
-        times = []
+        times, valid = [], 0
         for f in files:
             wall, cpu, proc = _run(cli + ["plan", str(f), "--out", str(Path(tmp) / f"s-{f.stem}"), "--quiet",
                                           "--json"], timeout=a.timeout)
             try:
-                verdict = json.loads(proc.stdout)["verdict"]
+                report = json.loads(proc.stdout)
+                verdict = report["verdict"]
+                ok = bool((report.get("validation") or {}).get("valid"))
             except (ValueError, KeyError):
-                verdict = f"exit {proc.returncode}" + (" (timeout)" if proc.returncode == -9 else "")
+                verdict, ok = f"exit {proc.returncode}" + (" (timeout)" if proc.returncode == -9 else ""), False
             times.append(wall)
-            print(f"scenario   {wall:6.2f} s wall  {cpu:6.2f} s CPU   {f.parent.name}/{f.stem}: {verdict}", flush=True)
+            valid += ok
+            print(f"scenario   {wall:6.2f} s wall  {cpu:6.2f} s CPU   {f.parent.name}/{f.stem}: {verdict}"
+                  f"{', valid' if ok else ''}", flush=True)
         if times:
             rows.append((f"default plan, {len(times)} shared scenarios", f"{statistics.median(times):.2f} s",
-                         f"median; min {min(times):.2f} s, max {max(times):.2f} s (target median <= 5 s)"))
+                         f"median; min {min(times):.2f} s, max {max(times):.2f} s (target median <= 5 s); "
+                         f"{valid} valid by the checker"))
     print(_load())
     print()
     width = max(len(r[0]) for r in rows)

@@ -288,8 +288,8 @@ def test_retries_the_clock_cuts_short_are_reported(tmp_path, monkeypatch):
     real = receding._plan_once
     calls = []
 
-    def retry_out_of_time(*args):
-        p = real(*args)
+    def retry_out_of_time(*args, **kwargs):
+        p = real(*args, **kwargs)
         calls.append(p)
         return p if len(calls) == 1 else dataclasses.replace(p, verdict=receding.PLAN_INCONCLUSIVE,
                                                              stopped_by="time limit")

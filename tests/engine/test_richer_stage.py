@@ -103,3 +103,22 @@ def test_the_richer_stages_wait_for_a_plan_that_misses_the_goal(tmp_path):
     plan = plan_receding(task, options, route_for_file(easy, task=task), RecedingOptions(**ONCE))
     assert plan.verdict == GOAL_REACHED and not any(st.steering_level == RICHER for st in plan.stages)
     assert not any("retry" in n for n in plan.notes), plan.notes
+
+
+def test_behind_schedule_compares_the_route_at_its_advisory_speed_with_the_time_left(tmp_path):
+    """A stage is behind its schedule when the route at its advisory speed needs more than ``schedule_slack`` of
+    the time left to the goal's last step: the same state is behind with a short window, not with a long one."""
+    from commonupproad.engine.receding import _behind_schedule
+
+    options, _ = plan_options()
+    ro = RecedingOptions()
+    verdicts = []
+    for end in (30, 400):
+        path = curve_road(tmp_path / f"bend{end}.xml", radius=6.0, angle=np.pi / 2, v0=9.0, goal_steps=(10, end))
+        task = load_task(path)
+        route = route_for_file(path, task=task)
+        s0 = task.ego.initial_state
+        real = np.array([s0.position[0], s0.position[1], 0.0, s0.velocity, s0.orientation])
+        verdicts.append(_behind_schedule(task, route, ro, options, real, s0.time_step))
+        assert not _behind_schedule(task, None, ro, options, real, s0.time_step)  # no route: never behind
+    assert verdicts == [True, False]

@@ -78,9 +78,11 @@ class RecedingOptions:
     #: (the steering rates of escalation level 1 and the midpoints between the accelerations, see
     #: ``_stage_options``); its best run is committed when it costs less.  False: never
     richer_on_brake: bool = True
-    #: the first plan plays the richer stages too; False: only the plans after a first plan that missed the
-    #: goal (the first of them with the first plan's own options): a plan that reaches the goal without them
-    #: does not pay for them
+    #: the first plan plays the richer stages at every such stage; False: only at stages behind the schedule
+    #: (from which the route at its advisory speed needs more than ``schedule_slack`` of the time left to the
+    #: goal's last time step, :func:`_behind_schedule`), and the plans after a first plan that missed the goal at
+    #: every one (the first of them with the first plan's own options, when it skipped any): a plan with time to
+    #: spare does not pay for them
     richer_first: bool = False
     #: the richer stages of one plan explore at most this many states together (a richer stage that would need
     #: more is given up, the default stage's run stays): a richer game grows with the cube of its actions, and on
@@ -226,8 +228,9 @@ class RecedingPlan:
     #: one did: a plan stopped by it, or retries it cut short (the same task may then plan differently on
     #: a faster or less loaded machine); None: the plan does not depend on the machine's speed
     limited_by: Optional[str] = None
-    #: stages whose best run started with the hardest brake, not solved again with the richer action set because
-    #: the plan had it off (``richer_on_brake`` False, or the first plan when ``richer_first`` is False)
+    #: stages whose best run started with the hardest brake, not solved again with the richer action set: the
+    #: plan had it off (``richer_on_brake`` False), or, in the first plan when ``richer_first`` is False, the
+    #: stage was not behind its schedule
     richer_skipped: int = 0
 
     @property
@@ -571,11 +574,10 @@ def plan_receding(task: PlanningTask, options: Optional[GameOptions] = None, rou
         retries = retries + overrides
     first_ropts = ropts if lead is None else dataclasses.replace(
         ropts, **lead, retry_schedules=(), retry_horizons=(), retry_overrides=()).validate()
-    richer_later = ropts.richer_on_brake and not ropts.richer_first
-    if richer_later:  # the richer stages only once a plan has missed the goal
-        first_ropts = dataclasses.replace(first_ropts, richer_on_brake=False)
+    richer_later = ropts.richer_on_brake and not ropts.richer_first  # the first plan: only behind its schedule
     solved = _StageCache()  # stage games a retry meets again (same state, step and options) are not redone
-    first = _plan_once(task, options, route, first_ropts, start, budget, solved)
+    first = _plan_once(task, options, route, first_ropts, start, budget, solved,
+                       richer_mode="behind" if richer_later else None)
     if lead is not None:
         what = ", ".join(f"{k}={v}" for k, v in lead.items())
         first = dataclasses.replace(first, notes=(f"the route at its advisory speed leaves little of the goal's "
@@ -634,6 +636,20 @@ def _tight_schedule(task: PlanningTask, route: Optional[Route], ropts: RecedingO
     return route.min_time(start, route.goal_s[0], s0.velocity, ropts.curve_lateral, accel) > available
 
 
+def _behind_schedule(task: PlanningTask, route: Optional[Route], ropts: RecedingOptions,
+                     options: Optional[GameOptions], real: np.ndarray, ts: int) -> bool:
+    """Whether driving the route at its advisory speed from the state ``real`` (5,) at time step ``ts`` (as
+    :func:`_tight_schedule` from the initial state) needs more than ``schedule_slack`` of the time left to the
+    goal's last time step to reach the goal's stretch."""
+    if route is None or route.goal_s is None:
+        return False
+    available = (task.goal.time_interval.end - ts) * task.dt * ropts.schedule_slack
+    s = float(route.locate(np.array([real[0]]), np.array([real[1]]))[0][0])
+    inputs = np.asarray((options or preset("default")).inputs, dtype=float)
+    accel = max(float(np.max(inputs[:, 1])), 0.5)
+    return route.min_time(s, route.goal_s[0], float(real[3]), ropts.curve_lateral, accel) > available
+
+
 def _under_rule(plan: RecedingPlan, ropts: RecedingOptions) -> RecedingPlan:
     """A plan made under the follower rule is safe only under its assumption: say so in the verdict."""
     if ropts.rear_end != "follower" or not Verdict(plan.verdict).safe:
@@ -646,9 +662,14 @@ def _under_rule(plan: RecedingPlan, ropts: RecedingOptions) -> RecedingPlan:
 
 def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Optional[Route],
                ropts: RecedingOptions, start: float, budget: _Budget,
-               solved: Optional["_StageCache"] = None) -> RecedingPlan:
+               solved: Optional["_StageCache"] = None, richer_mode: Optional[str] = None) -> RecedingPlan:
     """One receding-horizon plan with ``ropts``' guidance schedule, within what is left of ``budget``.
-    ``solved``: the stage games explored and solved by earlier plans of the same task (reused, not redone)."""
+    ``solved``: the stage games explored and solved by earlier plans of the same task (reused, not redone).
+    ``richer_mode``: at which braking stages the richer action set is tried: "always", "behind" (only behind the
+    schedule, :func:`_behind_schedule`) or "never"; None: "always" when ``ropts.richer_on_brake``, else "never"."""
+    richer_mode = richer_mode or ("always" if ropts.richer_on_brake else "never")
+    if richer_mode not in ("always", "behind", "never"):
+        raise ValueError(f"unknown richer mode {richer_mode!r}")
     options = (options or preset("default")).validate()
     if options.dynamics != "ks":
         raise InputError("the receding-horizon planner needs the KS model (presets 'default' or a ks preset)")
@@ -842,10 +863,12 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
                              f"({graph.stats.states} states)")
                 break
             qs, acts, goal_period = _follow(graph, allowed, best)
-            if not ropts.richer_on_brake and goal_period is None and acts and _hardest_brake(game, acts[0]):
+            braking = goal_period is None and bool(acts) and _hardest_brake(game, acts[0])
+            try_richer = braking and (richer_mode == "always" or richer_mode == "behind" and _behind_schedule(
+                task, route, ropts, options, states[-1], ts))
+            if braking and not try_richer:
                 richer_skipped += 1
-            elif ropts.richer_on_brake and richer_left > 0 and goal_period is None and acts and \
-                    _hardest_brake(game, acts[0]):
+            elif try_richer and richer_left > 0:
                 richer, used = _richer_stage(task, options, ropts, route, base, q, ts, h, states[-1], budget,
                                              solved, failsafe, cost, richer_left)
                 richer_left -= used

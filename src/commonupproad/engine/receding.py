@@ -29,7 +29,7 @@ from typing import Optional
 import numpy as np
 
 from .._signals import INTERRUPTS, is_interrupt
-from ..errors import InputError
+from ..errors import ArgumentError, InputError
 from ..game.options import GameOptions, preset
 from ..game.timed_game import TimedGame
 from ..scenario.route import Route
@@ -669,7 +669,7 @@ def _plan_once(task: PlanningTask, options: Optional[GameOptions], route: Option
     schedule, :func:`_behind_schedule`) or "never"; None: "always" when ``ropts.richer_on_brake``, else "never"."""
     richer_mode = richer_mode or ("always" if ropts.richer_on_brake else "never")
     if richer_mode not in ("always", "behind", "never"):
-        raise ValueError(f"unknown richer mode {richer_mode!r}")
+        raise ArgumentError(f"unknown richer mode {richer_mode!r}")
     options = (options or preset("default")).validate()
     if options.dynamics != "ks":
         raise InputError("the receding-horizon planner needs the KS model (presets 'default' or a ks preset)")

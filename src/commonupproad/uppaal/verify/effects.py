@@ -28,6 +28,8 @@ from contextlib import contextmanager
 from operator import itemgetter
 from typing import Callable, Optional
 
+from ...errors import Error
+
 #: the hidden leaves inspected since the list was last cleared (every :class:`Hidden` operation that
 #: raises records its leaf here first, so an inspection is seen even where model code catches the error)
 INSPECTED: list = []
@@ -50,7 +52,7 @@ def learning(on: bool):
         LEARNING[0] = was
 
 
-class HiddenRead(Exception):
+class HiddenRead(Error):
     """Model code inspected the value of a hidden state leaf."""
 
     def __init__(self, leaf: int):

@@ -12,6 +12,7 @@ from typing import Callable, Optional
 
 from ..._signals import INTERRUPTS, is_interrupt
 from ...engine.deadline import Deadline, Ticker
+from ...errors import NotFoundError
 from .effects import learning
 from .network import Network
 
@@ -400,7 +401,7 @@ class SafetyMoves(Mapping):
         r = self._sets.get(i)
         if r is None:
             if type(i) is not int or not 0 <= i < len(self.win) or not self.win[i]:
-                raise KeyError(i)
+                raise NotFoundError(i)
             win = self.win
             r = self._sets[i] = {k for k, (j, c) in enumerate(self.succ[i]) if c and win[j]}
         return r

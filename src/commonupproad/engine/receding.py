@@ -625,22 +625,17 @@ def _tight_schedule(task: PlanningTask, route: Optional[Route], ropts: RecedingO
                     options: Optional[GameOptions]) -> bool:
     """Whether driving the route at its advisory speed (``curve_lateral``; accelerating at the preset's largest
     acceleration) from the initial state needs more than ``schedule_slack`` of the time to the goal's last time
-    step to reach the goal's stretch (:meth:`Route.min_time`)."""
-    if route is None or route.goal_s is None:
-        return False
+    step to reach the goal's stretch (:meth:`Route.min_time`): :func:`_behind_schedule` at the start."""
     s0 = task.ego.initial_state
-    available = (task.goal.time_interval.end - s0.time_step) * task.dt * ropts.schedule_slack
-    start = float(route.locate(np.array([s0.position[0]]), np.array([s0.position[1]]))[0][0])
-    inputs = np.asarray((options or preset("default")).inputs, dtype=float)
-    accel = max(float(np.max(inputs[:, 1])), 0.5)
-    return route.min_time(start, route.goal_s[0], s0.velocity, ropts.curve_lateral, accel) > available
+    real = np.array([s0.position[0], s0.position[1], 0.0, s0.velocity, s0.orientation], dtype=float)
+    return _behind_schedule(task, route, ropts, options, real, s0.time_step)
 
 
 def _behind_schedule(task: PlanningTask, route: Optional[Route], ropts: RecedingOptions,
                      options: Optional[GameOptions], real: np.ndarray, ts: int) -> bool:
-    """Whether driving the route at its advisory speed from the state ``real`` (5,) at time step ``ts`` (as
-    :func:`_tight_schedule` from the initial state) needs more than ``schedule_slack`` of the time left to the
-    goal's last time step to reach the goal's stretch."""
+    """Whether driving the route at its advisory speed (``curve_lateral``; accelerating at the preset's largest
+    acceleration) from the state ``real`` (5,) at time step ``ts`` needs more than ``schedule_slack`` of the time
+    left to the goal's last time step to reach the goal's stretch (:meth:`Route.min_time`)."""
     if route is None or route.goal_s is None:
         return False
     available = (task.goal.time_interval.end - ts) * task.dt * ropts.schedule_slack
